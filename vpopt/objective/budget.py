@@ -1,0 +1,106 @@
+"""Named compute budgets for one evaluation of f(theta, phi).
+
+``paper`` carries the paper's numbers (Table II: VAE 200 epochs, MDN-RNN 60, controller
+10,000 generations, learning rate 0.001, plateau halving after 5 epochs, stop after 30);
+where the paper is silent (data size, population, batch sizes) the choice is documented on
+the field. ``quick`` is minutes per run on a 2-core machine, ``smoke`` seconds, for tests.
+A study file overrides any field by name; a budget whose numbers differ from its preset
+records ``name="<preset>+custom"`` so nothing labelled ``paper`` runs with other numbers.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from dataclasses import dataclass
+from typing import Any
+
+from vpopt.config import doc, replace_checked
+
+
+@dataclass(frozen=True)
+class Budget:
+    """Every knob of one run that costs time. Field docs are the CLI/study-file help."""
+
+    name: str = doc("preset this budget came from (paper, quick, smoke; '+custom' if changed)")
+    rollouts: int = doc("random-policy rollouts collected for VAE/MDN-RNN data (50 frames each)")
+    heldout_fraction: float = doc("fraction of rollouts held out for early stopping", default=0.15)
+    vae_epochs: int = doc("maximum VAE epochs (paper Table II: 200)", default=200)
+    vae_lr: float = doc(
+        "VAE Adam learning rate; paper 1e-3 collapsed the decoder here, see docs", default=3e-4
+    )
+    vae_batch: int = doc("VAE minibatch size", default=64)
+    mdrnn_epochs: int = doc("maximum MDN-RNN epochs (paper Table II: 60)", default=60)
+    mdrnn_lr: float = doc("MDN-RNN Adam learning rate (paper: 1e-3)", default=1e-3)
+    mdrnn_batch: int = doc("MDN-RNN minibatch of 32-step sequences", default=16)
+    seq_len: int = doc("MDN-RNN training sequence length (paper: 32)", default=32)
+    lr_patience: int = doc("epochs without held-out improvement before halving lr", default=5)
+    stop_patience: int = doc("epochs without held-out improvement before stopping", default=30)
+    generations: int = doc("CMA-ES generations (paper: 10,000)", default=10_000)
+    popsize: int = doc("CMA-ES population (pycma default for 867 parameters is 24)", default=24)
+    sigma0: float = doc("CMA-ES initial step size (paper: 0.1)", default=0.1)
+    eval_every: int = doc("log the best candidate's evaluation reward every N gens", default=5)
+    checkpoint_every: int = doc("save the CMA-ES state every N generations", default=50)
+    probe_min_accuracy: float = doc(
+        "fail the run if the latent probe reads the target corner below this accuracy",
+        default=0.0,
+    )
+
+    def __post_init__(self) -> None:
+        for key in ("rollouts", "vae_epochs", "mdrnn_epochs", "generations", "popsize",
+                    "eval_every", "checkpoint_every", "vae_batch", "mdrnn_batch", "seq_len"):
+            value = getattr(self, key)
+            if not isinstance(value, int) or value < 1:
+                raise ValueError(f"budget.{key} must be a positive integer, got {value!r}")
+        if self.popsize < 2:
+            raise ValueError(f"budget.popsize must be >= 2, got {self.popsize!r}")
+        if not 0.0 < self.heldout_fraction < 0.9:
+            raise ValueError(
+                f"budget.heldout_fraction must be in (0, 0.9), got {self.heldout_fraction!r}"
+            )
+        if self.rollouts < 8:
+            raise ValueError(f"budget.rollouts must be >= 8 (two per corner), got {self.rollouts}")
+        for key in ("vae_lr", "mdrnn_lr", "sigma0"):
+            if not getattr(self, key) > 0:
+                raise ValueError(f"budget.{key} must be > 0, got {getattr(self, key)!r}")
+        if self.eval_every > self.generations:
+            raise ValueError(
+                f"budget.eval_every ({self.eval_every}) exceeds generations ({self.generations})"
+            )
+
+    def to_dict(self) -> dict[str, Any]:
+        return dataclasses.asdict(self)
+
+    @property
+    def n_logged(self) -> int:
+        """Number of logged evaluation rewards (paper: 10,000 / 5 = 2,000)."""
+        return self.generations // self.eval_every
+
+
+PRESETS: dict[str, Budget] = {
+    "paper": Budget(name="paper", rollouts=2000, vae_epochs=200, mdrnn_epochs=60,
+                    generations=10_000, popsize=24, checkpoint_every=100),
+    "quick": Budget(name="quick", rollouts=160, vae_epochs=8, mdrnn_epochs=8,
+                    lr_patience=2, stop_patience=4, generations=100, popsize=12,
+                    checkpoint_every=10),
+    "smoke": Budget(name="smoke", rollouts=8, vae_epochs=1, mdrnn_epochs=1, vae_batch=32,
+                    mdrnn_batch=4, generations=10, popsize=4, checkpoint_every=5),
+}
+
+
+def get_budget(name: str, **overrides: Any) -> Budget:
+    """A preset by name, with field overrides; changed presets are renamed ``<name>+custom``."""
+    if name not in PRESETS:
+        raise ValueError(f"unknown budget {name!r}; allowed: {', '.join(PRESETS)}")
+    base = PRESETS[name]
+    overrides = {k: v for k, v in overrides.items() if k != "name"}
+    if not overrides:
+        return base
+    changed = replace_checked(base, overrides)
+    if changed != base:
+        changed = dataclasses.replace(changed, name=f"{name}+custom")
+    return changed
+
+
+def budget_from_dict(data: dict[str, Any]) -> Budget:
+    """Inverse of ``Budget.to_dict`` (for cached results)."""
+    return Budget(**data)
