@@ -32,11 +32,11 @@ class SceneConfig:
         default="simplified",
     )
     image_size: int = doc("rendered image side in pixels (the VAE needs 64)", default=64)
-    fov: float = doc("vertical field of view of the camera, degrees", default=50.0)
+    fov: float = doc("vertical field of view of the camera, degrees", default=45.0)
     look_at: tuple[float, float, float] = doc(
-        "point the camera looks at (robot base frame, metres)", default=(0.45, 0.0, 0.2)
+        "point the camera looks at (robot base frame, metres)", default=(0.4, 0.0, 0.25)
     )
-    target_diameter: float = doc("target sphere diameter, metres", default=0.12)
+    target_diameter: float = doc("target sphere diameter, metres", default=0.14)
     target_corners: tuple[str, ...] = doc(
         "which table corners the target may occupy", default=tuple(CORNERS)
     )
@@ -48,10 +48,13 @@ class SceneConfig:
             raise ValueError(f"unknown robot {self.robot!r}; allowed: {', '.join(ROBOTS)}")
         if self.visual_detail not in VISUAL_DETAILS:
             raise ValueError(
-                f"unknown visual_detail {self.visual_detail!r}; allowed: {', '.join(VISUAL_DETAILS)}"
+                f"unknown visual_detail {self.visual_detail!r}; "
+                f"allowed: {', '.join(VISUAL_DETAILS)}"
             )
         if not isinstance(self.image_size, int) or not 16 <= self.image_size <= 1024:
-            raise ValueError(f"image_size must be an integer in [16, 1024], got {self.image_size!r}")
+            raise ValueError(
+                f"image_size must be an integer in [16, 1024], got {self.image_size!r}"
+            )
         if not 10.0 <= float(self.fov) <= 120.0:
             raise ValueError(f"fov must be in [10, 120] degrees, got {self.fov!r}")
         if not 0.01 <= float(self.target_diameter) <= 0.3:
@@ -66,7 +69,9 @@ class SceneConfig:
         if not 0.0 < float(self.max_step) <= 0.2:
             raise ValueError(f"max_step must be in (0, 0.2] metres, got {self.max_step!r}")
         if not isinstance(self.episode_frames, int) or self.episode_frames < 1:
-            raise ValueError(f"episode_frames must be a positive integer, got {self.episode_frames!r}")
+            raise ValueError(
+                f"episode_frames must be a positive integer, got {self.episode_frames!r}"
+            )
         object.__setattr__(self, "look_at", tuple(float(v) for v in self.look_at))
         object.__setattr__(self, "target_corners", tuple(self.target_corners))
 

@@ -32,7 +32,7 @@ PAPER_GRID: tuple[tuple[str, float, float], ...] = (
     ("f", 90.0, 45.0),
 )
 
-DEFAULT_RADIUS = 1.6
+DEFAULT_RADIUS = 1.8
 
 
 def _finite(name: str, value: float) -> float:

@@ -1,0 +1,137 @@
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from vpopt.scene import CORNERS, SceneConfig, Viewpoint, paper_viewpoints
+from vpopt.scene.env import ReachEnv
+
+
+@pytest.fixture(scope="module")
+def env():
+    with ReachEnv(Viewpoint(90, 30)) as e:
+        yield e
+
+
+def oracle(env: ReachEnv) -> np.ndarray:
+    return np.clip(env.target - env.tip, -env.config.max_step, env.config.max_step)
+
+
+def run_episode(env, policy, corner):
+    env.reset(corner=corner)
+    return [env.step(policy(env)).reward for _ in range(env.config.episode_frames)]
+
+
+def test_reward_is_negative_distance_from_pybullet_state(env):
+    env.reset(corner="far_left")
+    rng = np.random.default_rng(0)
+    total = 0.0
+    rewards = []
+    for _ in range(env.config.episode_frames):
+        r = env.step(rng.uniform(-0.05, 0.05, 3))
+        # independent of the task's bookkeeping: both positions read back from PyBullet
+        tip = env.sim.link_position("robot", 6)
+        target = env.sim.body_position("target")
+        assert r.reward == pytest.approx(-np.linalg.norm(target - tip), abs=1e-9)
+        rewards.append(r.reward)
+        total += r.reward
+    assert len(rewards) == 50 and r.done
+    assert total == pytest.approx(sum(rewards))
+    with pytest.raises(RuntimeError, match="episode is over"):
+        env.step(np.zeros(3))
+
+
+def test_scripted_oracle_beats_random_and_reaches_every_corner(env):
+    rng = np.random.default_rng(1)
+    for corner in CORNERS:
+        good = run_episode(env, oracle, corner)
+        bad = run_episode(env, lambda e: rng.uniform(-0.05, 0.05, 3), corner)
+        assert sum(good) > sum(bad) + 5.0, corner
+        assert -good[-1] < 0.02, f"{corner}: tip ended {-good[-1]:.3f} m from the target"
+
+
+def test_tip_starts_at_the_same_place(env):
+    starts = []
+    for corner in CORNERS:
+        env.reset(corner=corner)
+        starts.append(env.tip)
+    assert np.allclose(starts, starts[0])
+
+
+def test_images_depend_on_viewpoint_and_wrap_in_pan(env):
+    env.reset(corner="near_left")
+    images = {}
+    for vp in paper_viewpoints() + [Viewpoint(90 + 360, 30), Viewpoint(90 - 360, 30)]:
+        env.set_viewpoint(vp)
+        images[(vp.theta, vp.phi)] = env.render()
+    grid = [images[(t, p)] for t, p in [(0, 30), (45, 30), (90, 30), (0, 45), (45, 45), (90, 45)]]
+    for i in range(len(grid)):
+        for j in range(i + 1, len(grid)):
+            assert not np.array_equal(grid[i], grid[j])
+    env.set_viewpoint(Viewpoint(90, 30))
+    a = env.render()
+    env.set_viewpoint(Viewpoint(450, 30))
+    assert np.array_equal(a, env.render())
+    assert a.shape == (3, 64, 64) and a.dtype == np.uint8
+
+
+def test_same_seed_same_episode_images(env):
+    def episode(seed):
+        frames = [env.reset(seed=seed)]
+        rng = np.random.default_rng(seed)
+        frames += [env.step(rng.uniform(-0.05, 0.05, 3)).image for _ in range(10)]
+        return np.stack(frames), env.task.corner
+
+    a, ca = episode(7)
+    b, cb = episode(7)
+    assert ca == cb and np.array_equal(a, b)
+
+
+def test_target_visible_from_every_paper_viewpoint():
+    with ReachEnv(Viewpoint(0, 30)) as e:
+        for vp in paper_viewpoints():
+            e.set_viewpoint(vp)
+            for corner in CORNERS:
+                e.reset(corner=corner)
+                e.step(oracle(e))  # one frame in: the arm has started to move
+                with_target = e.render().astype(int)
+                e.sim.set_base_position("target", (9.0, 9.0, -9.0))
+                without = e.render().astype(int)
+                pixels = int((np.abs(with_target - without).sum(0) > 0).sum())
+                assert pixels >= 8, f"{vp.label()} {corner}: target covers {pixels} px"
+
+
+def test_stock_and_simplified_share_kinematics_and_look_alike():
+    images, tips = [], []
+    for detail in ("stock", "simplified"):
+        with ReachEnv(Viewpoint(45, 30), SceneConfig(visual_detail=detail)) as e:
+            run_episode(e, oracle, "far_right")
+            tips.append(e.tip)
+            images.append(e.render().astype(float))
+    assert np.allclose(tips[0], tips[1], atol=1e-9)
+    # same table, floor, target and arm pose: most pixels agree
+    same = (np.abs(images[0] - images[1]).sum(0) < 30).mean()
+    assert same > 0.85
+
+
+@pytest.mark.parametrize(
+    "kwargs, match",
+    [
+        (dict(theta=0, phi=0), r"phi .* \(0, 90\].*0"),
+        (dict(theta=0, phi=91), r"phi .* \(0, 90\].*91"),
+        (dict(theta=float("nan"), phi=30), "theta.*finite"),
+        (dict(theta=0, phi=float("inf")), "phi.*finite"),
+        (dict(theta=0, phi=30, radius=0), r"radius must be > 0.*0"),
+        (dict(theta="north", phi=30), "theta.*number.*north"),
+    ],
+)
+def test_bad_viewpoints_raise(kwargs, match):
+    with pytest.raises(ValueError, match=match):
+        Viewpoint(**kwargs)
+
+
+def test_bad_corner_raises(env):
+    with pytest.raises(ValueError, match="'middle'.*allowed: near_right"):
+        env.reset(corner="middle")
+    with pytest.raises(ValueError, match="unknown target corner 'middle'"):
+        SceneConfig(target_corners=("middle",))

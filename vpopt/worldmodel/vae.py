@@ -1,0 +1,136 @@
+"""Convolutional VAE of the World Models agent (Ha & Schmidhuber 2018; paper Fig. 2).
+
+Images are ``(N, C, 64, 64)`` floats in [0, 1]; the architecture fixes the 64x64 size.
+
+Encoder: four ``Conv2d(kernel 4, stride 2)`` with ReLU, ``C -> 32 -> 64 -> 128 -> 256``
+channels (64 -> 31 -> 14 -> 6 -> 2 pixels), flattened to 1024 = 256 * 2 * 2, then two
+linear heads to the latent mean ``mu`` and log standard deviation ``log_sigma``
+(``latent_dim`` each).
+
+Decoder: ``Linear(latent_dim -> 1024)`` + ReLU, viewed as ``(1024, 1, 1)``, then transposed
+convolutions ``1024 -> 128 (k5) -> 64 (k5) -> 32 (k6) -> C (k6)``, all stride 2, with ReLU
+between and a sigmoid at the end (1 -> 5 -> 13 -> 30 -> 64 pixels).
+
+Sampling (paper Eq. 1): ``z = mu + eps * sigma``, ``eps ~ N(0, I)``, ``sigma = exp(log_sigma)``.
+The paper's encoder emits ``log sigma^2``; ``log sigma`` is the same quantity halved.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+import torch
+from torch import nn
+
+
+class VAE(nn.Module):
+    """Encoder/decoder of the paper's Fig. 2. ``config`` holds the constructor arguments."""
+
+    #: spatial side of the images the layer sizes accept
+    image_size = 64
+
+    def __init__(self, latent_dim: int = 32, channels: int = 3) -> None:
+        super().__init__()
+        self.config: dict[str, Any] = {"latent_dim": latent_dim, "channels": channels}
+        self.latent_dim = latent_dim
+        self.encoder = nn.Sequential(
+            nn.Conv2d(channels, 32, 4, stride=2), nn.ReLU(),
+            nn.Conv2d(32, 64, 4, stride=2), nn.ReLU(),
+            nn.Conv2d(64, 128, 4, stride=2), nn.ReLU(),
+            nn.Conv2d(128, 256, 4, stride=2), nn.ReLU(),
+            nn.Flatten(),
+        )
+        self.fc_mu = nn.Linear(1024, latent_dim)
+        self.fc_log_sigma = nn.Linear(1024, latent_dim)
+        self.decoder_fc = nn.Linear(latent_dim, 1024)
+        self.decoder = nn.Sequential(
+            nn.ConvTranspose2d(1024, 128, 5, stride=2), nn.ReLU(),
+            nn.ConvTranspose2d(128, 64, 5, stride=2), nn.ReLU(),
+            nn.ConvTranspose2d(64, 32, 6, stride=2), nn.ReLU(),
+            nn.ConvTranspose2d(32, channels, 6, stride=2), nn.Sigmoid(),
+        )
+
+    def encode(self, x: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+        """``x (N, C, 64, 64)`` -> ``mu (N, L)``, ``log_sigma (N, L)``."""
+        h = self.encoder(x)
+        return self.fc_mu(h), self.fc_log_sigma(h)
+
+    def decode(self, z: torch.Tensor) -> torch.Tensor:
+        """``z (N, L)`` -> reconstruction ``(N, C, 64, 64)`` in (0, 1)."""
+        h = torch.relu(self.decoder_fc(z)).view(z.shape[0], -1, 1, 1)
+        return self.decoder(h)
+
+    def forward(
+        self, x: torch.Tensor, generator: torch.Generator | None = None
+    ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+        """``x (N, C, 64, 64)`` -> ``(reconstruction, mu, log_sigma)``.
+
+        ``z = mu + eps * exp(log_sigma)`` (Eq. 1) with ``eps`` drawn from ``generator`` so a
+        seeded generator makes training reproducible.
+        """
+        mu, log_sigma = self.encode(x)
+        eps = torch.randn(mu.shape, generator=generator, dtype=mu.dtype, device=mu.device)
+        z = mu + eps * log_sigma.exp()
+        return self.decode(z), mu, log_sigma
+
+
+def vae_loss(
+    recon: torch.Tensor, x: torch.Tensor, mu: torch.Tensor, log_sigma: torch.Tensor
+) -> dict[str, torch.Tensor]:
+    """Negative ELBO, per image, averaged over the batch.
+
+    ``recon = mean_n sum_pixels (recon - x)^2`` (summed squared error per image);
+    ``kl = mean_n -1/2 sum_l (1 + 2 log_sigma - mu^2 - sigma^2)`` = KL(N(mu, sigma) || N(0, I));
+    ``loss = recon + kl``. Returns ``{"loss", "recon", "kl"}`` (scalars).
+    """
+    recon_err = (recon - x).pow(2).flatten(1).sum(1)
+    kl = -0.5 * (1.0 + 2.0 * log_sigma - mu.pow(2) - (2.0 * log_sigma).exp()).sum(1)
+    return {"loss": (recon_err + kl).mean(), "recon": recon_err.mean(), "kl": kl.mean()}
+
+
+def to_float_images(images: Any, channels: int = 3, size: int = 64) -> torch.Tensor:
+    """uint8 in [0, 255] or float in [0, 1], ``(N, C, size, size)`` -> float32 tensor in [0, 1].
+
+    Raises ``ValueError`` for another shape, dtype or a float outside [0, 1].
+    """
+    t = torch.as_tensor(images)
+    expected = (channels, size, size)
+    if t.ndim != 4 or tuple(t.shape[1:]) != expected:
+        raise ValueError(f"expected images of shape (N, {channels}, {size}, {size}), "
+                         f"got {tuple(t.shape)}")
+    if t.dtype == torch.uint8:
+        return t.to(torch.float32).div_(255.0)
+    if not t.is_floating_point():
+        raise ValueError(f"images must be uint8 or float in [0, 1], got dtype {t.dtype}")
+    t = t.to(torch.float32)
+    if t.numel() and (float(t.min()) < 0.0 or float(t.max()) > 1.0):
+        raise ValueError(
+            f"float images must lie in [0, 1], got range [{float(t.min()):.3g}, "
+            f"{float(t.max()):.3g}] (pass uint8 for 0..255 data)"
+        )
+    return t
+
+
+def encode_mean(model: VAE, images: Any, batch_size: int = 256) -> np.ndarray:
+    """Latent means ``mu`` of ``images (..., C, 64, 64)`` (uint8 or float) -> float32 ``(..., L)``.
+
+    Batched, without gradients, in eval mode (the model's mode is restored afterwards).
+    Leading dimensions are kept, so rollouts ``(R, T, C, 64, 64)`` give ``(R, T, L)``.
+    """
+    arr = images if isinstance(images, np.ndarray) else torch.as_tensor(images).numpy()
+    lead = arr.shape[:-3]
+    flat = arr.reshape((-1, *arr.shape[-3:]))
+    was_training = model.training
+    model.eval()
+    out = []
+    try:
+        with torch.no_grad():
+            for i in range(0, flat.shape[0], batch_size):
+                chunk = flat[i:i + batch_size]
+                x = to_float_images(chunk, model.config["channels"], model.image_size)
+                out.append(model.encode(x)[0])
+    finally:
+        model.train(was_training)
+    mu = torch.cat(out) if out else torch.zeros(0, model.latent_dim)
+    return mu.numpy().astype(np.float32).reshape((*lead, model.latent_dim))
