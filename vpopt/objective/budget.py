@@ -40,6 +40,11 @@ class Budget:
     sigma0: float = doc("CMA-ES initial step size (paper: 0.1)", default=0.1)
     eval_every: int = doc("log the best candidate's evaluation reward every N gens", default=5)
     checkpoint_every: int = doc("save the CMA-ES state every N generations", default=50)
+    check_collapse: bool = doc(
+        "stop with VAECollapseError if the VAE's decoder is dead (off only for smoke runs, "
+        "whose one epoch is too short to judge)",
+        default=True,
+    )
     probe_min_accuracy: float = doc(
         "fail the run if the latent probe reads the target corner below this accuracy",
         default=0.0,
@@ -83,7 +88,8 @@ PRESETS: dict[str, Budget] = {
                     lr_patience=2, stop_patience=4, generations=100, popsize=12,
                     checkpoint_every=10),
     "smoke": Budget(name="smoke", rollouts=8, vae_epochs=1, mdrnn_epochs=1, vae_batch=32,
-                    mdrnn_batch=4, generations=10, popsize=4, checkpoint_every=5),
+                    mdrnn_batch=4, generations=10, popsize=4, checkpoint_every=5,
+                    check_collapse=False),
 }
 
 

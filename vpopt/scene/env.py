@@ -23,8 +23,8 @@ from vpopt.scene.task import ReachTask
 from vpopt.scene.viewpoint import Viewpoint
 
 TABLE_RGBA = (0.82, 0.74, 0.6, 1.0)
-FLOOR_RGBA = (0.35, 0.38, 0.42, 1.0)
-#: Table top (z = 0 is the robot's base and the table surface), in the base frame.
+#: Table top (z = 0 is the robot's base and the table surface), in the base frame; the legs
+#: reach down to ``FLOOR_Z``.
 TABLE_HALF = (0.6, 0.65, 0.025)
 TABLE_CENTRE = (0.35, 0.0, -0.025)
 FLOOR_Z = -0.75
@@ -56,8 +56,9 @@ class ReachEnv:
 
     def _build_static(self) -> None:
         # Boxes, not table.urdf and the textured plane: same look, a fraction of the triangles.
+        # No floor: TinyRenderer pays per covered pixel, and a floor filling the background
+        # cost a third of the frame rate (measured: 1,490 vs 946 frames/s at 64x64).
         self.sim.create_box("table", TABLE_HALF, TABLE_CENTRE, TABLE_RGBA)
-        self.sim.create_box("floor", (3.0, 3.0, 0.01), (0.35, 0.0, FLOOR_Z), FLOOR_RGBA)
         for i, (sx, sy) in enumerate(((1, 1), (1, -1), (-1, 1), (-1, -1))):
             x = TABLE_CENTRE[0] + sx * (TABLE_HALF[0] - 0.05)
             y = sy * (TABLE_HALF[1] - 0.05)

@@ -1,0 +1,82 @@
+"""Statistics for comparing viewpoints from a handful of noisy runs (rliable style).
+
+Pure functions, scores in and estimates out, with no dependency on the scene or the world
+model. The unit of analysis is a tidy DataFrame with one row per run (``theta``, ``phi``,
+``seed``, ``score``; optional ``radius`` and others) or plain 1-D arrays of run scores.
+
+Defaults were chosen by measured calibration (``benchmarks/stats_calibration.py``,
+``docs/statistics.md``): the t-interval for a mean, the Welch interval and Welch's t test
+for a difference. Bootstrap intervals are available but under-cover at n < 32, and every
+``Interval`` says so in its ``warning``. Every resampling function takes ``rng`` (a
+``numpy.random.Generator``, an int seed or ``None``) and never touches the global RNG.
+"""
+
+from __future__ import annotations
+
+from vpopt.stats.curves import learning_curve_bands
+from vpopt.stats.effects import (
+    cliffs_delta,
+    hedges_g,
+    hedges_g_interval,
+    iqm,
+    pooled_sd,
+    prob_improvement,
+)
+from vpopt.stats.frames import (
+    adjust,
+    check_runs,
+    many_to_one,
+    pairwise,
+    summarize,
+    viewpoint_key,
+)
+from vpopt.stats.hypothesis import TESTS, align_by_seed, compare, min_attainable_p
+from vpopt.stats.intervals import (
+    COVERAGE_TOLERANCE,
+    DIFFERENCE_METHODS,
+    MEAN_METHODS,
+    VERIFIED_MIN_N,
+    difference_interval,
+    mean_interval,
+)
+from vpopt.stats.power import (
+    min_detectable_difference,
+    power_paired,
+    power_two_sample,
+    seeds_needed,
+)
+from vpopt.stats.results import Comparison, Interval, from_frame, to_frame
+
+__all__ = [
+    "COVERAGE_TOLERANCE",
+    "DIFFERENCE_METHODS",
+    "MEAN_METHODS",
+    "TESTS",
+    "VERIFIED_MIN_N",
+    "Comparison",
+    "Interval",
+    "adjust",
+    "align_by_seed",
+    "check_runs",
+    "cliffs_delta",
+    "compare",
+    "difference_interval",
+    "from_frame",
+    "hedges_g",
+    "hedges_g_interval",
+    "iqm",
+    "learning_curve_bands",
+    "many_to_one",
+    "mean_interval",
+    "min_attainable_p",
+    "min_detectable_difference",
+    "pairwise",
+    "pooled_sd",
+    "power_paired",
+    "power_two_sample",
+    "prob_improvement",
+    "seeds_needed",
+    "summarize",
+    "to_frame",
+    "viewpoint_key",
+]

@@ -1,0 +1,94 @@
+"""Controller training with pycma's CMA-ES, checkpointed so a killed run resumes exactly.
+
+Per generation: ``ask`` ``popsize`` candidates, score each by its mean episode total over the
+training corners (all four, one episode each; the scene is deterministic, so more episodes
+per corner would repeat themselves), ``tell`` pycma the negated scores (it minimises).
+Every ``eval_every`` generations the distribution mean (pycma's ``xfavorite``, the "current
+parameters" World Models' estool logs) is evaluated on the fixed evaluation episodes and
+its mean total is logged: those logged rewards are what the run's score summarises.
+
+RNG ownership: pycma draws all its samples through the ``randn`` option, here a
+``GeneratorRandn`` holding a ``numpy.random.Generator`` seeded by the caller. It lives inside
+the pickled ``CMAEvolutionStrategy``, so a state saved at generation g and resumed produces
+the same generations g+1.. as an uninterrupted run; the global numpy RNG is never used.
+"""
+
+from __future__ import annotations
+
+import pickle
+import warnings
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from vpopt.objective.budget import Budget
+from vpopt.objective.cache import read_verified, write_atomic
+
+#: evaluate(params (P, D)) -> totals (P, E)
+Evaluate = Callable[[np.ndarray], np.ndarray]
+
+
+class GeneratorRandn:
+    """pycma ``randn(n, N)`` drawing from an owned ``numpy.random.Generator`` (picklable)."""
+
+    def __init__(self, seed: np.random.SeedSequence | int) -> None:
+        self.rng = np.random.default_rng(seed)
+
+    def __call__(self, *shape: int) -> np.ndarray:
+        return self.rng.standard_normal(shape)
+
+
+@dataclass
+class CMAState:
+    es: object
+    generation: int = 0
+    curve: list[tuple[int, float]] = field(default_factory=list)
+
+
+def _new_state(n_params: int, budget: Budget, seed: np.random.SeedSequence) -> CMAState:
+    import cma
+
+    opts = {"popsize": budget.popsize, "randn": GeneratorRandn(seed), "verbose": -9,
+            "seed": np.nan, "maxiter": budget.generations, "tolfun": 0, "tolfunhist": 0,
+            "tolx": 0, "tolstagnation": 10**9, "tolflatfitness": 10**9}
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # pycma warns that 'seed' is unused with our randn
+        es = cma.CMAEvolutionStrategy(np.zeros(n_params), budget.sigma0, opts)
+    return CMAState(es=es)
+
+
+def load_state(path: Path) -> CMAState | None:
+    data = read_verified(path)
+    if data is None:
+        return None
+    try:
+        return pickle.loads(data)
+    except Exception:  # a digest match makes this unlikely; redo rather than trust it
+        return None
+
+
+def train(fitness: Evaluate, evaluation: Evaluate, n_params: int, budget: Budget,
+          seed: np.random.SeedSequence, state_path: Path | None = None,
+          progress: Callable[[int, float], None] | None = None) -> CMAState:
+    """Run CMA-ES to ``budget.generations``, resuming from ``state_path`` if it holds a state.
+
+    ``progress(generation, last_logged_reward)`` is called after every generation.
+    """
+    state = (load_state(state_path) if state_path else None) or _new_state(n_params, budget, seed)
+    es = state.es
+    while state.generation < budget.generations:
+        candidates = es.ask()
+        totals = fitness(np.asarray(candidates))
+        es.tell(candidates, list(-totals.mean(axis=1)))
+        state.generation += 1
+        if state.generation % budget.eval_every == 0:
+            reward = float(evaluation(np.asarray(es.result.xfavorite)[None]).mean())
+            state.curve.append((state.generation, reward))
+        if state_path and (state.generation % budget.checkpoint_every == 0
+                           or state.generation == budget.generations):
+            write_atomic(state_path, pickle.dumps(state))
+        if progress:
+            progress(state.generation, state.curve[-1][1] if state.curve else float("nan"))
+    return state

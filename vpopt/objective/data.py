@@ -1,0 +1,82 @@
+"""Random-exploration rollouts for training the VAE and the MDN-RNN.
+
+The policy is a Brownian walk in action space: ``a_{t+1} = clip(a_t + N(0, s^2), +-max_step)``
+with ``s = max_step / 3``. Uniform noise per frame averages out and barely moves the arm; a
+walk keeps it sweeping the workspace, so the VAE sees the tip everywhere, including over each
+corner. Corners are assigned round-robin then shuffled, so each is used equally often.
+
+Layout (what ``collect`` returns and the ``.npz`` holds): ``frames`` uint8 ``(R, T, 3, H, W)``
+(observation before each action), ``actions`` float32 ``(R, T, 3)``, ``rewards`` float32
+``(R, T)`` (after each action), ``tips`` float32 ``(R, T, 3)`` (tip when each frame was
+rendered), ``targets`` float32 ``(R, 3)``, ``corners`` int64 ``(R,)`` indexing
+``SceneConfig.target_corners``.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+
+import numpy as np
+
+from vpopt.scene.config import SceneConfig
+from vpopt.scene.env import ReachEnv
+from vpopt.scene.viewpoint import Viewpoint
+
+
+def brownian_actions(rng: np.random.Generator, frames: int, max_step: float) -> np.ndarray:
+    """One rollout's actions, shape ``(frames, 3)``, within ``[-max_step, max_step]``."""
+    a = np.empty((frames, 3))
+    a[0] = rng.uniform(-max_step, max_step, 3)
+    noise = rng.normal(0.0, max_step / 3.0, (frames, 3))
+    for t in range(1, frames):
+        a[t] = np.clip(a[t - 1] + noise[t], -max_step, max_step)
+    return a.astype(np.float32)
+
+
+def collect(viewpoint: Viewpoint, scene: SceneConfig, rollouts: int, rng: np.random.Generator,
+            progress: Callable[[int], None] | None = None) -> dict[str, np.ndarray]:
+    """Render ``rollouts`` random episodes from ``viewpoint``; see the module doc for layout."""
+    n_corners = len(scene.target_corners)
+    corners = rng.permutation(np.arange(rollouts) % n_corners)
+    T, S = scene.episode_frames, scene.image_size
+    out = {
+        "frames": np.empty((rollouts, T, 3, S, S), np.uint8),
+        "actions": np.empty((rollouts, T, 3), np.float32),
+        "rewards": np.empty((rollouts, T), np.float32),
+        "tips": np.empty((rollouts, T, 3), np.float32),
+        "targets": np.empty((rollouts, 3), np.float32),
+        "corners": corners.astype(np.int64),
+    }
+    with ReachEnv(viewpoint, scene) as env:
+        for r in range(rollouts):
+            image = env.reset(corner=scene.target_corners[corners[r]])
+            out["targets"][r] = env.target
+            actions = brownian_actions(rng, T, scene.max_step)
+            out["actions"][r] = actions
+            for t in range(T):
+                out["frames"][r, t] = image
+                out["tips"][r, t] = env.tip
+                step = env.step(actions[t])
+                out["rewards"][r, t] = step.reward
+                image = step.image
+            if progress:
+                progress(1)
+    return out
+
+
+def split_rollouts(corners: np.ndarray, heldout_fraction: float, rng: np.random.Generator
+                   ) -> tuple[np.ndarray, np.ndarray]:
+    """Indices of train and held-out rollouts, split by rollout and stratified by corner.
+
+    Every corner keeps at least one rollout on each side, so the held-out loss and the latent
+    probe see all corners.
+    """
+    train, held = [], []
+    for corner in np.unique(corners):
+        idx = rng.permutation(np.flatnonzero(corners == corner))
+        if idx.size < 2:
+            raise ValueError(f"corner {corner} has {idx.size} rollout(s); need at least 2")
+        k = min(idx.size - 1, max(1, int(round(idx.size * heldout_fraction))))
+        held.append(idx[:k])
+        train.append(idx[k:])
+    return np.sort(np.concatenate(train)), np.sort(np.concatenate(held))

@@ -1,0 +1,100 @@
+"""Evaluate a whole CMA-ES population in lockstep: one batched encoder and LSTM call a frame.
+
+``PopulationEvaluator`` owns ``P x E`` scenes (one PyBullet client each, built once and reused
+for every generation): candidate ``p``'s episode ``e`` runs in scene ``p * E + e`` with the
+target on corner ``corners[e]``. Every frame it renders all scenes, encodes the images in one
+VAE call ``(N, 3, 64, 64) -> mu (N, 32)``, computes all actions in one batched controller call
+``(P, E, 288) -> (P, E, 3)``, moves every arm, and advances all LSTM states in one
+``MDRNNCell`` step ``(N, 35) -> h (N, 256)``. Rendering stays the floor; the rest is
+amortised across the batch.
+
+Image-blind mode (``blind=True``) feeds the controller a constant zero input instead of
+``(mu, h)`` and skips rendering: the reference for "what can be done without seeing".
+
+``evaluate_naive`` runs the same code one candidate and one episode at a time (batch 1): the
+baseline the benchmark compares against.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import numpy as np
+import torch
+
+from vpopt.scene.config import SceneConfig
+from vpopt.scene.env import ReachEnv
+from vpopt.scene.viewpoint import Viewpoint
+from vpopt.worldmodel.controller import population_actions
+from vpopt.worldmodel.mdrnn import MDRNNCell
+from vpopt.worldmodel.vae import VAE, to_float_images
+
+LATENT, HIDDEN = 32, 256
+
+
+class PopulationEvaluator:
+    """Totals of ``(P, E)`` episodes for a ``(P, 867)`` parameter batch; see the module doc."""
+
+    def __init__(self, viewpoint: Viewpoint, scene: SceneConfig, vae: VAE | None,
+                 cell: MDRNNCell | None, corners: Sequence[str], max_candidates: int,
+                 blind: bool = False) -> None:
+        if not blind and (vae is None or cell is None):
+            raise ValueError("an image-based evaluator needs a VAE and an MDN-RNN cell")
+        self.scene, self.vae, self.cell, self.blind = scene, vae, cell, blind
+        self.corners = list(corners)
+        n = max_candidates * len(self.corners)
+        self.envs = [ReachEnv(viewpoint, scene) for _ in range(n)]
+        self.frames_run = 0
+
+    def close(self) -> None:
+        for env in self.envs:
+            env.close()
+
+    def __enter__(self) -> PopulationEvaluator:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+    def evaluate(self, params: np.ndarray) -> np.ndarray:
+        """Episode totals ``(P, E)`` for ``params (P, 867)``, ``P <= max_candidates``."""
+        params = np.atleast_2d(np.asarray(params, dtype=np.float32))
+        p, e = params.shape[0], len(self.corners)
+        if p * e > len(self.envs):
+            raise ValueError(f"{p} candidates exceed the {len(self.envs) // e} this was built for")
+        envs = self.envs[: p * e]
+        return self._run(torch.from_numpy(params), envs, self.corners * p).reshape(p, e)
+
+    def evaluate_naive(self, params: np.ndarray) -> np.ndarray:
+        """Same totals, one candidate and one episode at a time (benchmark baseline)."""
+        params = np.atleast_2d(np.asarray(params, dtype=np.float32))
+        out = np.empty((params.shape[0], len(self.corners)))
+        for i, theta in enumerate(torch.from_numpy(params)):
+            for j, corner in enumerate(self.corners):
+                out[i, j] = self._run(theta[None], self.envs[:1], [corner])[0]
+        return out
+
+    @torch.no_grad()
+    def _run(self, params: torch.Tensor, envs: list[ReachEnv], corners: list[str]) -> np.ndarray:
+        n, p = len(envs), params.shape[0]
+        images = [env.reset(corner=c) for env, c in zip(envs, corners, strict=True)]
+        totals = np.zeros(n)
+        h = c = torch.zeros(n, HIDDEN)
+        zero_input = torch.zeros(p, n // p, LATENT + HIDDEN)
+        for t in range(self.scene.episode_frames):
+            if self.blind:
+                x = zero_input
+            else:
+                mu = self.vae.encode(to_float_images(np.stack(images)))[0]
+                x = torch.cat([mu, h], dim=1).view(p, n // p, LATENT + HIDDEN)
+            actions = population_actions(params, x, self.scene.max_step).reshape(n, 3)
+            acts = actions.numpy().astype(np.float64)
+            for i, env in enumerate(envs):
+                env.apply(acts[i])
+                totals[i] += env.reward()
+            if not self.blind:
+                h, c = self.cell.step(mu, actions, (h, c))
+                if t + 1 < self.scene.episode_frames:
+                    images = [env.render() for env in envs]
+        self.frames_run += n * self.scene.episode_frames
+        return totals

@@ -1,0 +1,76 @@
+"""Reference totals that give a score its scale: zero actions, an oracle, an image-blind agent.
+
+All three are viewpoint-independent (none of them looks at the image), so they are computed
+once per (scene, controller budget, code version) and cached under ``runs_dir/references``:
+
+- ``zero``: the arm never moves; mean episode total over the target corners.
+- ``oracle``: each frame steps straight at the true target, ``clip(x_target - x_tip)``.
+- ``blind``: a controller trained by the same CMA-ES budget on a constant input (it can
+  learn one fixed displacement per frame, the best guess without seeing the target); its
+  value is the top-quartile mean of its logged evaluation rewards, like a run's score.
+
+``normalise(score)`` maps blind to 0 and oracle to 1.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from vpopt.objective import cmaes
+from vpopt.objective.budget import Budget
+from vpopt.objective.cache import code_version, load_json, run_key, save_json
+from vpopt.objective.lockstep import PopulationEvaluator
+from vpopt.objective.result import top_quartile_mean
+from vpopt.scene.config import SceneConfig
+from vpopt.scene.env import ReachEnv
+from vpopt.scene.viewpoint import Viewpoint
+
+N_PARAMS = 867
+_CMA_FIELDS = ("generations", "popsize", "sigma0", "eval_every")
+
+
+def scripted_total(scene: SceneConfig, oracle: bool) -> float:
+    """Mean episode total over the corners for the oracle (or the zero-action) policy."""
+    totals = []
+    with ReachEnv(Viewpoint(0.0, 45.0), scene) as env:
+        for corner in scene.target_corners:
+            env.reset(corner=corner)
+            total = 0.0
+            for _ in range(scene.episode_frames):
+                action = np.clip(env.target - env.tip, -scene.max_step, scene.max_step)
+                env.apply(action if oracle else np.zeros(3))
+                total += env.reward()
+            totals.append(total)
+    return float(np.mean(totals))
+
+
+def blind_total(scene: SceneConfig, budget: Budget) -> float:
+    corners = scene.target_corners
+    with PopulationEvaluator(Viewpoint(0.0, 45.0), scene, None, None, corners,
+                             budget.popsize, blind=True) as ev:
+        state = cmaes.train(ev.evaluate, ev.evaluate, N_PARAMS, budget,
+                            np.random.SeedSequence(0))
+    return top_quartile_mean([r for _, r in state.curve])
+
+
+def references(scene: SceneConfig, budget: Budget, runs_dir: Path) -> dict[str, float]:
+    """``{"zero", "oracle", "blind"}`` for this scene and budget, computed once and cached."""
+    cma = {k: getattr(budget, k) for k in _CMA_FIELDS}
+    key = run_key({"scene": scene.to_dict(), "cma": cma, "code": code_version()})
+    path = Path(runs_dir) / "references" / f"{key}.json"
+    cached = load_json(path)
+    if cached is not None:
+        return cached
+    refs = {"zero": scripted_total(scene, oracle=False),
+            "oracle": scripted_total(scene, oracle=True),
+            "blind": blind_total(scene, budget)}
+    save_json(path, refs)
+    return refs
+
+
+def normalise(score: float, refs: dict[str, float]) -> float | None:
+    """0 for the image-blind controller, 1 for the oracle; ``None`` if they coincide."""
+    span = refs["oracle"] - refs["blind"]
+    return None if abs(span) < 1e-9 else (score - refs["blind"]) / span

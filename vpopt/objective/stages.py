@@ -1,0 +1,140 @@
+"""The stages of one run, each loading its cached file or computing and saving it.
+
+Every stage takes the run directory; a stage that has to recompute removes its own file and
+every later one first (``invalidate_from``), so a stale checkpoint is never combined with a
+fresh upstream result.
+"""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+
+import numpy as np
+
+from vpopt.objective import cmaes
+from vpopt.objective.budget import Budget
+from vpopt.objective.cache import load_npz, remove, save_npz
+from vpopt.objective.data import collect
+from vpopt.objective.lockstep import PopulationEvaluator
+from vpopt.objective.progress import Bars
+from vpopt.objective.references import N_PARAMS
+from vpopt.scene.config import SceneConfig
+from vpopt.scene.viewpoint import Viewpoint
+from vpopt.worldmodel.checkpoint import CorruptCheckpointError, load_checkpoint, save_checkpoint
+from vpopt.worldmodel.mdrnn import MDRNN
+from vpopt.worldmodel.probe import probe_latents
+from vpopt.worldmodel.train_mdrnn import train_mdrnn
+from vpopt.worldmodel.train_vae import train_vae
+from vpopt.worldmodel.vae import VAE, encode_mean
+
+STAGES = ("data.npz", "vae.ckpt", "mdrnn.ckpt", "cma.pkl", "result.json")
+
+
+class ProbeFailedError(ValueError):
+    """The VAE's latents do not say where the target is: training a controller is pointless."""
+
+
+def invalidate_from(run_dir: Path, stage: str) -> None:
+    for name in STAGES[STAGES.index(stage):]:
+        remove(run_dir / name)
+
+
+def data_stage(run_dir: Path, viewpoint: Viewpoint, scene: SceneConfig, budget: Budget,
+               ss: np.random.SeedSequence, bars: Bars) -> tuple[dict, float]:
+    path = run_dir / "data.npz"
+    data = load_npz(path)
+    if data is not None:
+        return data, float(data["seconds"])
+    invalidate_from(run_dir, "data.npz")
+    start = time.perf_counter()
+    with bars.bar("data", budget.rollouts, "rollout") as tick:
+        data = collect(viewpoint, scene, budget.rollouts, np.random.default_rng(ss), tick)
+    data["seconds"] = np.array(time.perf_counter() - start)
+    save_npz(path, **data)
+    return data, float(data["seconds"])
+
+
+def _load(path: Path, cls: type):
+    try:
+        return load_checkpoint(path, cls)
+    except (FileNotFoundError, CorruptCheckpointError):
+        return None
+
+
+def _epoch_bar(bars: Bars, stage: str, epochs: int):
+    return bars.bar(stage, epochs, "epoch")
+
+
+def vae_stage(run_dir: Path, data: dict, train_idx: np.ndarray, held_idx: np.ndarray,
+              budget: Budget, seed: int, bars: Bars) -> tuple[VAE, dict]:
+    path = run_dir / "vae.ckpt"
+    loaded = _load(path, VAE)
+    if loaded is not None:
+        return loaded[0].eval(), loaded[1]
+    invalidate_from(run_dir, "vae.ckpt")
+    start = time.perf_counter()
+    with _epoch_bar(bars, "VAE", budget.vae_epochs) as tick:
+        model, history = train_vae(data["frames"][train_idx], data["frames"][held_idx], budget,
+                                   seed, lambda e, n, m: tick(heldout=f"{m['heldout_loss']:.1f}"),
+                                   check_collapse=budget.check_collapse)
+    meta = {"seconds": time.perf_counter() - start, "history": history}
+    save_checkpoint(path, model, meta)
+    return model.eval(), meta
+
+
+def latents(vae: VAE, frames: np.ndarray) -> np.ndarray:
+    """VAE means for every frame, ``(R, T, 3, 64, 64) -> (R, T, 32)``."""
+    return encode_mean(vae, frames)
+
+
+def probe(z: np.ndarray, data: dict, train_idx: np.ndarray, held_idx: np.ndarray,
+          budget: Budget) -> dict:
+    """Can the target's corner and the tip be read off the latent mean? (held-out frames)."""
+    T = z.shape[1]
+    corners = np.repeat(data["corners"][:, None], T, axis=1)
+    result = probe_latents(z[train_idx], corners[train_idx], data["tips"][train_idx],
+                           z[held_idx], corners[held_idx], data["tips"][held_idx],
+                           n_classes=None)
+    if result["corner_accuracy"] < budget.probe_min_accuracy:
+        raise ProbeFailedError(
+            f"the VAE's latents give the target corner with accuracy "
+            f"{result['corner_accuracy']:.2f} (chance {result['chance']:.2f}), below the "
+            f"budget's probe_min_accuracy {budget.probe_min_accuracy}: the VAE lost the target"
+        )
+    return result
+
+
+def mdrnn_stage(run_dir: Path, z: np.ndarray, data: dict, train_idx: np.ndarray,
+                held_idx: np.ndarray, budget: Budget, seed: int, bars: Bars) -> tuple[MDRNN, dict]:
+    path = run_dir / "mdrnn.ckpt"
+    loaded = _load(path, MDRNN)
+    if loaded is not None:
+        return loaded[0].eval(), loaded[1]
+    invalidate_from(run_dir, "mdrnn.ckpt")
+    start = time.perf_counter()
+    a, r = data["actions"], data["rewards"]
+    with _epoch_bar(bars, "MDN-RNN", budget.mdrnn_epochs) as tick:
+        model, history = train_mdrnn(z[train_idx], a[train_idx], r[train_idx], z[held_idx],
+                                     a[held_idx], r[held_idx], budget, seed,
+                                     lambda e, n, m: tick(heldout=f"{m['heldout_loss']:.2f}"))
+    meta = {"seconds": time.perf_counter() - start, "history": history}
+    save_checkpoint(path, model, meta)
+    return model.eval(), meta
+
+
+def controller_stage(run_dir: Path, viewpoint: Viewpoint, scene: SceneConfig, vae: VAE,
+                     mdrnn: MDRNN, budget: Budget, ss: np.random.SeedSequence,
+                     bars: Bars) -> tuple[cmaes.CMAState, float]:
+    start = time.perf_counter()
+    corners = scene.target_corners
+    with PopulationEvaluator(viewpoint, scene, vae, mdrnn.cell(), corners,
+                             budget.popsize) as ev:
+        resumed = cmaes.load_state(run_dir / "cma.pkl")
+        done = resumed.generation if resumed else 0
+        with bars.bar("CMA-ES", budget.generations, "gen") as tick:
+            tick(done)
+            state = cmaes.train(ev.evaluate, ev.evaluate, N_PARAMS, budget, ss,
+                                run_dir / "cma.pkl",
+                                lambda g, r: tick(reward=f"{r:.2f}"))
+    return state, time.perf_counter() - start

@@ -1,0 +1,304 @@
+"""The study file: one TOML file (``studies/*.toml``) that says everything a study needs.
+
+Layout (every key optional except where noted; see ``docs/search.md`` and the field docs
+below, which are also the ``--help`` of the dataclasses)::
+
+    name = "demo"                          # default: the file's stem
+    objective = "vpopt.objective:evaluate" # any module:function with the same signature
+    n_trials = 30                          # COMPLETE trials the study ends with
+    seeds_per_trial = 2
+    n_jobs = 2                             # seeds of one trial run in parallel
+    root_seed = 0
+    warm_start = true                      # enqueue the paper's six viewpoints first
+    [search]   pan = [0, 360]  tilt = [10, 85]  radius = 1.6      (SearchSpace)
+    [sampler]  name = "sphere-gp"  n_startup_trials = 8           (SamplerConfig)
+    [budget]   preset = "quick"  generations = 200                (Budget field overrides)
+    [scene]    visual_detail = "simplified"                       (SceneConfig fields)
+    [storage]  url = "postgresql://..."                           (StorageConfig)
+    [confirm]  n_candidates = 3  seeds = 8                        (ConfirmConfig)
+
+Unknown keys, wrong types and out-of-range values raise ``ValueError`` naming the key,
+the value and what is allowed, before anything opens a database or runs a trial. This
+module imports neither Optuna nor scikit-learn, so a bad file fails fast.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import re
+import tomllib
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from vpopt.config import doc, replace_checked
+from vpopt.objective.budget import Budget, get_budget
+from vpopt.scene.config import SceneConfig
+from vpopt.scene.viewpoint import PAPER_GRID
+from vpopt.search.space import SearchSpace
+
+SAMPLER_NAMES = ("sphere-gp", "tpe", "gp", "qmc", "random", "grid")
+BASELINES = ("best-grid", "none") + tuple(label for label, _, _ in PAPER_GRID)
+_NAME = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.-]*$")
+_OBJECTIVE = re.compile(r"^[A-Za-z_][\w.]*:[A-Za-z_]\w*$")
+
+
+def _require(ok: bool, message: str) -> None:
+    if not ok:
+        raise ValueError(message)
+
+
+@dataclass(frozen=True)
+class SamplerConfig:
+    """How trials are proposed (the ``[sampler]`` table, or ``sampler = "name"``)."""
+
+    name: str = doc(f"search strategy: {', '.join(SAMPLER_NAMES)}", default="sphere-gp")
+    n_startup_trials: int = doc(
+        "complete trials (warm-start points included) before the model takes over "
+        "(sphere-gp, tpe, gp)", default=8)
+    n_candidates: int = doc("sphere-gp: Sobol candidate points per proposal", default=1024)
+    acquisition: str = doc(
+        "sphere-gp: ei (expected improvement over the best posterior mean) or ucb",
+        default="ei")
+    ucb_beta: float = doc("sphere-gp: exploration weight of ucb (mean + beta * sd)", default=2.0)
+
+    def __post_init__(self) -> None:
+        _require(self.name in SAMPLER_NAMES,
+                 f"sampler.name: unknown sampler {self.name!r}; allowed: {', '.join(SAMPLER_NAMES)}")
+        _require(self.n_startup_trials >= 0,
+                 f"sampler.n_startup_trials must be >= 0, got {self.n_startup_trials!r}")
+        _require(16 <= self.n_candidates <= 65536,
+                 f"sampler.n_candidates must be in [16, 65536], got {self.n_candidates!r}")
+        _require(self.acquisition in ("ei", "ucb"),
+                 f"sampler.acquisition must be 'ei' or 'ucb', got {self.acquisition!r}")
+        _require(self.ucb_beta >= 0, f"sampler.ucb_beta must be >= 0, got {self.ucb_beta!r}")
+
+
+@dataclass(frozen=True)
+class StorageConfig:
+    """Where the trials live (the ``[storage]`` table, or ``storage = "url"``)."""
+
+    url: str = doc("Optuna RDB URL; empty: sqlite:///<reports_dir>/<name>/study.db", default="")
+    heartbeat_interval: int = doc(
+        "seconds between a running trial's heartbeats (server databases only)", default=60)
+    grace_period: int = doc(
+        "seconds without a heartbeat after which a trial is failed and re-queued",
+        default=180)
+
+    def __post_init__(self) -> None:
+        _require(self.url == "" or "://" in self.url,
+                 f"storage.url must be an SQLAlchemy URL like sqlite:///path.db or "
+                 f"postgresql://user@host/db, got {self.url!r}")
+        _require(self.heartbeat_interval >= 1,
+                 f"storage.heartbeat_interval must be >= 1 second, got {self.heartbeat_interval!r}")
+        _require(self.grace_period > self.heartbeat_interval,
+                 f"storage.grace_period must exceed heartbeat_interval "
+                 f"({self.heartbeat_interval}), got {self.grace_period!r}")
+
+
+@dataclass(frozen=True)
+class ConfirmConfig:
+    """The final stage: re-evaluate the best candidates with more seeds (``[confirm]``)."""
+
+    n_candidates: int = doc("viewpoints (best by posterior mean) to confirm; 0 skips", default=3)
+    seeds: int = doc("seeds per confirmed viewpoint: the first of the study's seed list "
+                     "(>= 2; the search's seeds are reused)", default=8)
+    min_separation: float = doc("degrees of arc between two confirmed viewpoints", default=10.0)
+    baseline: str = doc(
+        "what each candidate is tested against: best-grid (the paper viewpoint with the "
+        "highest posterior mean), a..f (that paper viewpoint) or none", default="best-grid")
+    test: str = doc("vpopt.stats.compare test of candidate vs baseline", default="welch")
+    alpha: float = doc("significance level of the test", default=0.05)
+    confidence: float = doc("confidence level of the reported intervals", default=0.95)
+
+    def __post_init__(self) -> None:
+        _require(0 <= self.n_candidates <= 20,
+                 f"confirm.n_candidates must be in [0, 20], got {self.n_candidates!r}")
+        _require(self.seeds >= 2, f"confirm.seeds must be >= 2, got {self.seeds!r}")
+        _require(0 <= self.min_separation <= 90,
+                 f"confirm.min_separation must be in [0, 90] degrees, got {self.min_separation!r}")
+        _require(self.baseline in BASELINES,
+                 f"confirm.baseline must be one of {', '.join(BASELINES)}, got {self.baseline!r}")
+        _require(0 < self.alpha < 1, f"confirm.alpha must be in (0, 1), got {self.alpha!r}")
+        _require(0 < self.confidence < 1,
+                 f"confirm.confidence must be in (0, 1), got {self.confidence!r}")
+
+
+@dataclass(frozen=True)
+class StudyConfig:
+    """A whole study. Build it with :func:`load_study` (or ``from_dict``), never by hand."""
+
+    name: str = doc("study name: the Optuna study and reports/<name>/", default="study")
+    objective: str = doc("module:function with the signature of vpopt.objective:evaluate",
+                         default="vpopt.objective:evaluate")
+    n_trials: int = doc("COMPLETE trials the study ends with (resuming counts old ones)",
+                        default=30)
+    seeds_per_trial: int = doc("training runs (seeds) per viewpoint during the search",
+                               default=2)
+    n_jobs: int = doc("processes running one trial's seeds in parallel (-1: all cores)",
+                      default=1)
+    root_seed: int = doc("seeds the run-seed list and the sampler", default=0)
+    warm_start: bool = doc("enqueue the paper's six viewpoints as the first trials",
+                           default=True)
+    reports_dir: str = doc("folder of reports/<name>/ (runs.csv, best.json, study.db)",
+                           default="reports")
+    runs_dir: str = doc("folder the objective caches its runs in", default="runs")
+    max_consecutive_failures: int = doc("stop after this many failed trials in a row",
+                                        default=3)
+    search: SearchSpace = field(default_factory=SearchSpace)
+    sampler: SamplerConfig = field(default_factory=SamplerConfig)
+    budget: Budget = field(default_factory=lambda: get_budget("quick"))
+    scene: SceneConfig = field(default_factory=SceneConfig)
+    storage: StorageConfig = field(default_factory=StorageConfig)
+    confirm: ConfirmConfig = field(default_factory=ConfirmConfig)
+    source_text: str = doc("the study file's text (provenance)", default="")
+    source_path: str = doc("the study file's path (provenance)", default="")
+
+    def __post_init__(self) -> None:
+        _require(bool(_NAME.match(self.name)),
+                 f"name must be letters, digits, '_', '.', '-' (a folder name), got {self.name!r}")
+        _require(bool(_OBJECTIVE.match(self.objective)),
+                 f"objective must be 'package.module:function', got {self.objective!r}")
+        _require(self.n_trials >= 1, f"n_trials must be an integer >= 1, got {self.n_trials!r}")
+        _require(1 <= self.seeds_per_trial <= 1000,
+                 f"seeds_per_trial must be in [1, 1000], got {self.seeds_per_trial!r}")
+        _require(self.n_jobs >= 1 or self.n_jobs == -1,
+                 f"n_jobs must be >= 1 or -1 (all cores), got {self.n_jobs!r}")
+        _require(self.root_seed >= 0, f"root_seed must be >= 0, got {self.root_seed!r}")
+        _require(self.max_consecutive_failures >= 1,
+                 f"max_consecutive_failures must be >= 1, got {self.max_consecutive_failures!r}")
+
+    @property
+    def report_dir(self) -> Path:
+        return Path(self.reports_dir) / self.name
+
+    @property
+    def storage_url(self) -> str:
+        return self.storage.url or f"sqlite:///{self.report_dir / 'study.db'}"
+
+    def seed_list(self) -> list[int]:
+        """The run seeds shared by every viewpoint (paired comparisons), from ``root_seed``.
+
+        ``SeedSequence.generate_state`` is prefix-stable, so asking for more confirm seeds
+        later extends the list without changing the seeds already used.
+        """
+        n = max(self.seeds_per_trial, self.confirm.seeds)
+        state = np.random.SeedSequence([self.root_seed, 0]).generate_state(n)
+        return [int(s) for s in state]
+
+    def sampler_seed(self) -> int:
+        return int(np.random.SeedSequence([self.root_seed, 1]).generate_state(1)[0])
+
+    def identity(self) -> dict[str, Any]:
+        """What makes two trials comparable; a resumed study must match it exactly."""
+        return {"objective": self.objective, "search": self.search.to_dict(),
+                "budget": self.budget.to_dict(), "scene": self.scene.to_dict(),
+                "seeds_per_trial": self.seeds_per_trial, "root_seed": self.root_seed}
+
+    def to_dict(self) -> dict[str, Any]:
+        d = {f.name: getattr(self, f.name) for f in dataclasses.fields(self)
+             if f.name not in ("source_text",)}
+        for key in ("search", "budget", "scene"):
+            d[key] = getattr(self, key).to_dict()
+        for key in ("sampler", "storage", "confirm"):
+            d[key] = dataclasses.asdict(getattr(self, key))
+        return d
+
+
+_TABLES = ("search", "sampler", "budget", "scene", "storage", "confirm")
+
+
+def _table(data: dict[str, Any], key: str, shorthand: str | None = None) -> dict[str, Any]:
+    value = data.pop(key, {})
+    if shorthand is not None and isinstance(value, str):
+        return {shorthand: value}
+    _require(isinstance(value, dict), f"[{key}] must be a table, got {value!r}")
+    return dict(value)
+
+
+def _build(cls: type, section: str, values: dict[str, Any]) -> Any:
+    if cls is SceneConfig and "radius" in values:
+        raise ValueError("[scene] has no key 'radius': the radius is part of the viewpoint, "
+                         "put it in [search] (radius = 1.6 or radius = [1.2, 2.0])")
+    try:
+        return replace_checked(cls(), values)
+    except ValueError as exc:
+        raise ValueError(f"[{section}] {exc}") from None
+
+
+def _budget(values: dict[str, Any]) -> Budget:
+    preset = values.pop("preset", "quick")
+    _require(isinstance(preset, str), f"[budget] preset must be a string, got {preset!r}")
+    try:
+        return get_budget(preset, **values)
+    except ValueError as exc:
+        raise ValueError(f"[budget] {exc}") from None
+
+
+def from_dict(data: dict[str, Any], *, default_name: str = "study") -> StudyConfig:
+    """A validated :class:`StudyConfig` from a parsed study file (``dict`` as from TOML)."""
+    data = dict(data)
+    tables = {key: _table(data, key, {"sampler": "name", "storage": "url"}.get(key))
+              for key in _TABLES}
+    data.setdefault("name", default_name)
+    for key in ("source_text", "source_path"):
+        _require(key not in data, f"unknown StudyConfig key {key!r} (set by the loader)")
+    nested = {
+        "search": _build(SearchSpace, "search", tables["search"]),
+        "sampler": _build(SamplerConfig, "sampler", tables["sampler"]),
+        "budget": _budget(tables["budget"]),
+        "scene": _build(SceneConfig, "scene", tables["scene"]),
+        "storage": _build(StorageConfig, "storage", tables["storage"]),
+        "confirm": _build(ConfirmConfig, "confirm", tables["confirm"]),
+    }
+    base = replace_checked(StudyConfig(), data)
+    return dataclasses.replace(base, **nested)
+
+
+def apply_overrides(data: dict[str, Any], overrides: dict[str, Any]) -> dict[str, Any]:
+    """Merge command-line overrides into a parsed study file (``None`` means not given).
+
+    Keys: ``n_trials``, ``n_jobs``, ``seeds`` (seeds_per_trial), ``storage`` (url),
+    ``budget`` (a preset name: replaces the whole ``[budget]`` table), ``confirm``
+    (confirm.n_candidates), ``sampler`` (sampler.name), ``name``.
+    """
+    data = {k: (dict(v) if isinstance(v, dict) else v) for k, v in data.items()}
+    table_keys = {"storage": ("storage", "url"), "confirm": ("confirm", "n_candidates"),
+                  "sampler": ("sampler", "name")}
+    renames = {"seeds": "seeds_per_trial"}
+    for key, value in overrides.items():
+        if value is None:
+            continue
+        if key == "budget":
+            data["budget"] = {"preset": value}
+        elif key in table_keys:
+            table, sub = table_keys[key]
+            current = data.get(table, {})
+            current = {{"sampler": "name", "storage": "url"}[table]: current} \
+                if isinstance(current, str) else dict(current)
+            current[sub] = value
+            data[table] = current
+        else:
+            data[renames.get(key, key)] = value
+    return data
+
+
+def load_study(path: str | Path, overrides: dict[str, Any] | None = None) -> StudyConfig:
+    """Read, merge flags into, and validate a study file; ``ValueError`` names the problem."""
+    path = Path(path)
+    try:
+        text = path.read_text(encoding="utf-8")
+    except OSError as exc:
+        raise ValueError(f"cannot read study file {str(path)!r}: {exc.strerror}") from None
+    try:
+        data = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise ValueError(f"study file {str(path)!r} is not valid TOML: {exc}") from None
+    data = apply_overrides(data, overrides or {})
+    try:
+        config = from_dict(data, default_name=path.stem)
+    except ValueError as exc:
+        raise ValueError(f"study file {str(path)!r}: {exc}") from None
+    return dataclasses.replace(config, source_text=text, source_path=str(path))

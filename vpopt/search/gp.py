@@ -1,0 +1,177 @@
+"""A Gaussian process on the viewpoint sphere, and the posterior-mean recommendation.
+
+The model is scikit-learn's ``GaussianProcessRegressor`` with
+``ConstantKernel * Matern(nu=2.5) + WhiteKernel`` on :meth:`Zone.features` (the viewing
+direction's unit vector), so distances are chords of the sphere: pan wraps around and a
+neighbourhood is a spherical cap. The white-noise level is learned, because one trial's
+value is the mean of a few noisy training runs; :meth:`SphereGP.predict` returns the
+standard deviation of the *latent* mean function (noise removed), which is what an
+acquisition or a recommendation should reason about.
+
+:func:`recommend` is how a study names its answer: fit the model to every complete trial
+and take the argmax of the posterior mean over dense candidates plus the evaluated points,
+never the single luckiest trial.
+"""
+
+from __future__ import annotations
+
+import warnings
+from dataclasses import dataclass
+
+import numpy as np
+from sklearn.exceptions import ConvergenceWarning
+from sklearn.gaussian_process import GaussianProcessRegressor
+from sklearn.gaussian_process.kernels import ConstantKernel, Matern, WhiteKernel
+
+from vpopt.search.space import Zone, angular_distance
+
+
+def _kernel() -> object:
+    # Length scale is a chord: 0.05 is ~3 degrees of arc, 2 spans the sphere. Noise is in
+    # units of the standardised trial values, so 1.0 would mean "all noise".
+    return (ConstantKernel(1.0, (1e-2, 1e2))
+            * Matern(length_scale=0.5, length_scale_bounds=(0.05, 4.0), nu=2.5)
+            + WhiteKernel(noise_level=0.1, noise_level_bounds=(1e-5, 1.5)))
+
+
+class SphereGP:
+    """GP regression of trial values on viewpoints of a :class:`Zone`.
+
+    ``fit(points, values)`` standardises ``values`` and fits the kernel hyperparameters by
+    maximum marginal likelihood (``n_restarts`` random restarts drawn from
+    ``random_state``, so a fit is a deterministic function of its inputs).
+    """
+
+    def __init__(self, zone: Zone, random_state: int = 0, n_restarts: int = 2) -> None:
+        self.zone = zone
+        self.random_state = int(random_state)
+        self.n_restarts = n_restarts
+        self._gp: GaussianProcessRegressor | None = None
+        self._mean = 0.0
+        self._scale = 1.0
+
+    def fit(self, points: np.ndarray, values: np.ndarray) -> SphereGP:
+        y = np.asarray(values, dtype=float).ravel()
+        if len(y) < 1:
+            raise ValueError("SphereGP.fit needs at least one complete trial")
+        self._mean = float(y.mean())
+        self._scale = float(y.std()) or 1.0
+        self._gp = GaussianProcessRegressor(
+            kernel=_kernel(), alpha=1e-8, normalize_y=False,
+            n_restarts_optimizer=self.n_restarts if len(y) > 2 else 0,
+            random_state=self.random_state)
+        with warnings.catch_warnings():
+            # Hyperparameters at a bound are expected with few points; not an error.
+            warnings.simplefilter("ignore", ConvergenceWarning)
+            self._gp.fit(self.zone.features(points), (y - self._mean) / self._scale)
+        return self
+
+    def condition_on(self, points: np.ndarray) -> SphereGP:
+        """A copy that also "observes" ``points`` at their posterior mean (kriging believer).
+
+        Used for trials other workers are running: the posterior sd collapses there, so
+        the acquisition looks elsewhere, while the hyperparameters stay as fitted.
+        """
+        if len(points) == 0:
+            return self
+        gp = self._require()
+        mean, _ = self.predict(points)
+        x = np.vstack([gp.X_train_, self.zone.features(points)])
+        y = np.concatenate([gp.y_train_, (mean - self._mean) / self._scale])
+        other = SphereGP(self.zone, self.random_state, self.n_restarts)
+        other._mean, other._scale = self._mean, self._scale
+        other._gp = GaussianProcessRegressor(kernel=gp.kernel_, alpha=1e-8, optimizer=None)
+        other._gp.fit(x, y)
+        return other
+
+    def predict(self, points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Posterior mean and latent standard deviation, in the units of the trial values."""
+        gp = self._require()
+        mean, sd = gp.predict(self.zone.features(points), return_std=True)
+        latent_var = np.maximum(sd**2 - self.noise_variance, 1e-12)
+        return self._mean + self._scale * mean, self._scale * np.sqrt(latent_var)
+
+    @property
+    def noise_variance(self) -> float:
+        """Learned white-noise variance in standardised units."""
+        return float(self._require().kernel_.k2.noise_level)
+
+    @property
+    def noise_sd(self) -> float:
+        """Learned noise standard deviation of one trial value, in value units."""
+        return self._scale * float(np.sqrt(self.noise_variance))
+
+    def _require(self) -> GaussianProcessRegressor:
+        if self._gp is None:
+            raise RuntimeError("SphereGP.predict called before fit")
+        return self._gp
+
+
+@dataclass(frozen=True)
+class Candidate:
+    """A recommended viewpoint (trial coordinates) with the model's view of it."""
+
+    theta: float
+    phi: float
+    radius: float
+    posterior_mean: float
+    posterior_sd: float
+    nearest_trial: int | None = None
+    nearest_distance: float | None = None
+
+    def point(self) -> np.ndarray:
+        return np.array([self.theta, self.phi, self.radius])
+
+
+def candidate_points(zone: Zone, evaluated: np.ndarray, order: np.ndarray, seed: int,
+                     n: int = 4096) -> np.ndarray:
+    """Dense QMC points, the evaluated points and local perturbations of the best few."""
+    rng = np.random.default_rng([seed, 7])
+    top = evaluated[order[:3]]
+    local = [zone.perturb(top, s, 64, rng) for s in (1.5, 4.0, 10.0)]
+    return np.vstack([zone.qmc(n, seed), evaluated, *local])
+
+
+def recommend(zone: Zone, points: np.ndarray, values: np.ndarray, seed: int, *,
+              n_top: int = 1, min_separation: float = 10.0, evaluated_only: bool = False,
+              trial_numbers: list[int] | None = None, decimals: int = 1) -> list[Candidate]:
+    """The ``n_top`` viewpoints with the highest posterior mean, ``min_separation`` apart.
+
+    Contract: ``points`` are the complete trials' ``[theta, phi, radius]`` and ``values``
+    their trial values (larger is better). With fewer than 3 trials there is no model
+    worth the name and the best evaluated points are returned. New (model) points are
+    rounded to ``decimals`` degrees so they are readable and cache-friendly; evaluated
+    points keep their exact coordinates so their runs are reused.
+    """
+    points = np.asarray(points, dtype=float).reshape(-1, 3)
+    values = np.asarray(values, dtype=float)
+    numbers = list(range(len(points))) if trial_numbers is None else list(trial_numbers)
+    if len(points) < 3:
+        order = np.argsort(-values)
+        return [_candidate(points[i], values[i], 0.0, points, numbers)
+                for i in order[:n_top]]
+    model = SphereGP(zone, random_state=seed).fit(points, values)
+    fitted, _ = model.predict(points)
+    order = np.argsort(-fitted)
+    if evaluated_only:
+        cands = points
+    else:
+        extra = zone.clip(np.round(candidate_points(zone, points, order, seed), decimals))
+        cands = np.vstack([points, extra])
+    mean, sd = model.predict(cands)
+    chosen: list[int] = []
+    for i in np.argsort(-mean, kind="stable"):
+        if all(angular_distance(cands[i], cands[j])[0] >= min_separation for j in chosen):
+            chosen.append(int(i))
+        if len(chosen) == n_top:
+            break
+    return [_candidate(cands[i], mean[i], sd[i], points, numbers) for i in chosen]
+
+
+def _candidate(p: np.ndarray, mean: float, sd: float, evaluated: np.ndarray,
+               numbers: list[int]) -> Candidate:
+    d = angular_distance(np.repeat(p[None, :], len(evaluated), axis=0), evaluated)
+    d = d + 1e3 * np.abs(evaluated[:, 2] - p[2])  # another radius is another camera
+    k = int(np.argmin(d))
+    return Candidate(float(p[0]), float(p[1]), float(p[2]), float(mean), float(sd),
+                     numbers[k], float(d[k]))

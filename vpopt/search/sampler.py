@@ -1,0 +1,172 @@
+"""``SphereGPSampler``: Bayesian optimisation of a camera viewpoint on the sphere.
+
+Optuna has no periodic parameter, and TPE or Optuna's GP treat pan as a line, so the
+optimum at pan = 359 and a trial at pan = 1 look 358 degrees apart to them. This sampler
+models the objective with :class:`vpopt.search.gp.SphereGP` on the viewing direction's
+unit vector, so pan wraps and neighbourhoods are spherical.
+
+One proposal:
+
+1. While fewer than ``n_startup_trials`` trials are complete, return point
+   ``trial.number`` of the zone's scrambled Sobol sequence (area-uniform on the sphere).
+   Indexing by trial number, not by a counter, keeps workers that share a study from
+   proposing the same point.
+2. Otherwise fit the GP to the complete trials, condition it on trials still running
+   elsewhere (kriging believer: they are "observed" at their posterior mean), and score
+   candidates by the acquisition: expected improvement over the best posterior mean at
+   the evaluated points (``"ei"``, suited to noisy values because it never chases a lucky
+   observation), or ``mean + ucb_beta * sd`` (``"ucb"``). Candidates are
+   ``n_candidates`` Sobol points of the zone plus Gaussian perturbations of the three
+   best points by posterior mean; the winner is refined by a second, tighter round of
+   perturbations.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+from optuna.distributions import BaseDistribution, FloatDistribution
+from optuna.samplers import BaseSampler, RandomSampler
+from optuna.search_space import IntersectionSearchSpace
+from optuna.study import Study
+from optuna.trial import FrozenTrial, TrialState
+from scipy.stats import norm
+
+from vpopt.search.gp import SphereGP
+from vpopt.search.space import PAN, RADIUS, TILT, Zone
+
+ACQUISITIONS = ("ei", "ucb")
+
+
+class SphereGPSampler(BaseSampler):
+    """Optuna sampler for ``theta`` (pan), ``phi`` (tilt) and optionally ``radius``.
+
+    Args:
+        seed: base seed. ``None`` draws one from the OS.
+        n_startup_trials: complete trials before the GP takes over (space-filling first).
+        n_candidates: Sobol candidates per proposal (a power of two is best).
+        acquisition: ``"ei"`` or ``"ucb"``.
+        ucb_beta: exploration weight of ``"ucb"``.
+
+    RNG ownership and call order (as in ``optuna/samplers/_base.py``): per trial Optuna
+    calls :meth:`before_trial`, then :meth:`infer_relative_search_space` and, lazily at
+    the first suggest of a relative parameter, :meth:`sample_relative` once; parameters
+    outside the relative space go through :meth:`sample_independent`; finally
+    :meth:`after_trial`. The sampler keeps *no* mutable random state of its own: each
+    proposal draws from a fresh generator seeded by ``(seed, trial.number)``, so a
+    proposal is a pure function of the seed, the trial number and the complete trials,
+    whatever the call order, the number of workers or a restart in between. The one
+    stateful RNG is the ``RandomSampler(seed)`` that samples parameters other than
+    pan/tilt/radius. :meth:`reseed_rng` (called by ``Study.optimize(n_jobs>1)``) draws a
+    new base seed from the OS and gives up that determinism.
+
+    The relative space is pan and tilt (the ``FloatDistribution`` named ``theta`` and
+    ``phi``, non-log, no step) plus ``radius`` if present. Before any trial is complete
+    the intersection search space is empty, so the startup points are also served by
+    :meth:`sample_independent`, coordinate by coordinate from the same Sobol point.
+    """
+
+    def __init__(self, *, seed: int | None = None, n_startup_trials: int = 8,
+                 n_candidates: int = 1024, acquisition: str = "ei",
+                 ucb_beta: float = 2.0) -> None:
+        if acquisition not in ACQUISITIONS:
+            raise ValueError(f"acquisition must be one of {ACQUISITIONS}, got {acquisition!r}")
+        self._seed = int(np.random.SeedSequence(seed).generate_state(1)[0])
+        self._n_startup = int(n_startup_trials)
+        self._n_candidates = int(n_candidates)
+        self._acquisition = acquisition
+        self._beta = float(ucb_beta)
+        self._independent = RandomSampler(seed=self._seed)
+        self._space = IntersectionSearchSpace()
+
+    def reseed_rng(self) -> None:
+        self._seed = int(np.random.SeedSequence().generate_state(1)[0])
+        self._independent.reseed_rng()
+
+    def infer_relative_search_space(self, study: Study, trial: FrozenTrial
+                                    ) -> dict[str, BaseDistribution]:
+        space = self._space.calculate(study)
+        out = {n: d for n, d in space.items() if n in (PAN, TILT, RADIUS) and _plain(d)}
+        return out if PAN in out and TILT in out else {}
+
+    def sample_relative(self, study: Study, trial: FrozenTrial,
+                        search_space: dict[str, BaseDistribution]) -> dict[str, Any]:
+        if not search_space:
+            return {}
+        zone = _zone(search_space)
+        complete = study.get_trials(deepcopy=False, states=(TrialState.COMPLETE,))
+        complete = [t for t in complete if all(n in t.params for n in search_space)]
+        if len(complete) < max(self._n_startup, 1):
+            point = zone.qmc_point(trial.number, self._seed)
+        else:
+            running = study.get_trials(deepcopy=False, states=(TrialState.RUNNING,))
+            pending = [t for t in running
+                       if t.number != trial.number and all(n in t.params for n in search_space)]
+            point = self._propose(zone, complete, pending, trial.number)
+        return _params(point, search_space)
+
+    def sample_independent(self, study: Study, trial: FrozenTrial, param_name: str,
+                           param_distribution: BaseDistribution) -> Any:
+        if param_name in (PAN, TILT, RADIUS) and _plain(param_distribution):
+            # Startup: one coordinate of this trial's Sobol point, consistent across calls.
+            lo, hi = param_distribution.low, param_distribution.high
+            spans = {PAN: ((lo, hi), (45.0, 46.0), (1.0, 1.0)),
+                     TILT: ((0.0, 360.0), (lo, hi), (1.0, 1.0)),
+                     RADIUS: ((0.0, 360.0), (45.0, 46.0), (lo, hi))}[param_name]
+            point = Zone(*spans).qmc_point(trial.number, self._seed)
+            return float(point[(PAN, TILT, RADIUS).index(param_name)])
+        return self._independent.sample_independent(study, trial, param_name,
+                                                    param_distribution)
+
+    def _propose(self, zone: Zone, complete: list[FrozenTrial], pending: list[FrozenTrial],
+                 number: int) -> np.ndarray:
+        rng = np.random.default_rng([self._seed, number])
+        x = np.array([_point(t, zone) for t in complete])
+        y = np.array([t.value for t in complete], dtype=float)
+        model = SphereGP(zone, random_state=int(rng.integers(2**31))).fit(x, y)
+        fitted, _ = model.predict(x)
+        best = float(fitted.max())
+        order = np.argsort(-fitted)
+        if pending:
+            model = model.condition_on(np.array([_point(t, zone) for t in pending]))
+        cands = np.vstack([
+            zone.qmc(self._n_candidates, int(rng.integers(2**31))),
+            *[zone.perturb(x[order[:3]], s, 32, rng) for s in (2.0, 6.0, 15.0)],
+        ])
+        first = cands[int(np.argmax(self._score(model, cands, best)))]
+        local = np.vstack([first[None, :], zone.perturb(first, 1.0, 64, rng),
+                           zone.perturb(first, 3.0, 64, rng)])
+        return local[int(np.argmax(self._score(model, local, best)))]
+
+    def _score(self, model: SphereGP, cands: np.ndarray, best: float) -> np.ndarray:
+        mean, sd = model.predict(cands)
+        if self._acquisition == "ucb":
+            return mean + self._beta * sd
+        z = (mean - best) / sd
+        return (mean - best) * norm.cdf(z) + sd * norm.pdf(z)
+
+
+def _plain(d: BaseDistribution) -> bool:
+    return isinstance(d, FloatDistribution) and not d.log and d.step is None
+
+
+def _zone(space: dict[str, BaseDistribution]) -> Zone:
+    pan, tilt = space[PAN], space[TILT]
+    r = space.get(RADIUS)
+    radius = (r.low, r.high) if r is not None else (1.0, 1.0)
+    return Zone((pan.low, pan.high), (tilt.low, tilt.high), radius)
+
+
+def _point(t: FrozenTrial, zone: Zone) -> list[float]:
+    return [t.params[PAN], t.params[TILT], t.params.get(RADIUS, zone.radius[0])]
+
+
+def _params(point: np.ndarray, space: dict[str, BaseDistribution]) -> dict[str, float]:
+    out = {}
+    for i, name in enumerate((PAN, TILT, RADIUS)):
+        if name in space:
+            d = space[name]
+            out[name] = float(min(max(point[i], d.low), d.high))
+    return out
+

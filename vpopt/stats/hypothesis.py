@@ -1,0 +1,194 @@
+"""Two-sample tests between viewpoints and ``compare``, which bundles test, effects and power.
+
+Layout: ``a`` and ``b`` are 1-D samples of run scores (one per seed). Tests, all
+two-sided:
+
+- ``"welch"`` (default): Welch's unequal-variance t, ``scipy.stats.ttest_ind(equal_var=False)``;
+  its type-I error was measured at alpha under the null at n = 4 and 8.
+- ``"mannwhitney"``: Mann-Whitney U, ``scipy.stats.mannwhitneyu`` (exact for small samples
+  without ties). Conservative at tiny n: at 4 vs 4 the smallest attainable p is 2/70.
+- ``"permutation"``: permutation test of the difference of means,
+  ``scipy.stats.permutation_test`` (exact when all splits fit in ``n_resamples``).
+- ``"paired"``: paired t, ``scipy.stats.ttest_rel``, on runs matched by seed.
+
+The ``*_test`` functions are the vectorised cores (last axis = runs) shared with
+``vpopt.stats.calibration``; ``compare`` validates its input before calling them.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import NamedTuple
+
+import numpy as np
+from scipy import stats
+
+from vpopt.stats import effects, power
+from vpopt.stats._checks import (
+    RngLike,
+    as_generator,
+    as_scores,
+    check_choice,
+    check_positive_int,
+    check_probability,
+)
+from vpopt.stats.intervals import difference_interval
+from vpopt.stats.results import Comparison
+
+TESTS = ("welch", "mannwhitney", "permutation", "paired")
+
+
+class TestResult(NamedTuple):
+    statistic: float | np.ndarray
+    p_value: float | np.ndarray
+
+    __test__ = False  # not a pytest test class, whatever its name says
+
+
+def welch_test(a, b) -> TestResult:
+    r = stats.ttest_ind(a, b, equal_var=False, axis=-1)
+    return TestResult(r.statistic, r.pvalue)
+
+
+def mannwhitney_test(a, b) -> TestResult:
+    r = stats.mannwhitneyu(a, b, alternative="two-sided", axis=-1)
+    return TestResult(r.statistic, r.pvalue)
+
+
+def _mean_difference(x, y, axis=-1):
+    return np.mean(x, axis=axis) - np.mean(y, axis=axis)
+
+
+def permutation_test(a, b, rng: RngLike = None, n_resamples: int = 9999) -> TestResult:
+    r = stats.permutation_test((a, b), _mean_difference, permutation_type="independent",
+                               vectorized=True, n_resamples=n_resamples, axis=-1,
+                               rng=as_generator(rng))
+    return TestResult(r.statistic, r.pvalue)
+
+
+def paired_test(a, b) -> TestResult:
+    r = stats.ttest_rel(a, b, axis=-1)
+    return TestResult(r.statistic, r.pvalue)
+
+
+def min_attainable_p(n_a: int, n_b: int) -> float:
+    """Smallest two-sided p a rank or permutation test can return: 2 / C(n_a + n_b, n_a)."""
+    return min(1.0, 2.0 / math.comb(n_a + n_b, n_a))
+
+
+def align_by_seed(a, b, seeds_a, seeds_b) -> tuple[np.ndarray, np.ndarray, list]:
+    """``a`` and ``b`` reordered so that position i holds the same seed in both.
+
+    Raises ``ValueError`` when the seed sets differ or a seed repeats within a viewpoint.
+    """
+    sa, sb = list(seeds_a), list(seeds_b)
+    if len(sa) != len(a) or len(sb) != len(b):
+        raise ValueError("seeds_a/seeds_b must have one seed per score")
+    for name, s in (("a", sa), ("b", sb)):
+        if len(set(s)) != len(s):
+            raise ValueError(f"paired test: seeds of {name} repeat: {sorted(s)}")
+    if set(sa) != set(sb):
+        raise ValueError(
+            "paired test needs the same seeds in both viewpoints; only in a: "
+            f"{sorted(set(sa) - set(sb))}, only in b: {sorted(set(sb) - set(sa))}"
+        )
+    order = sorted(sa)
+    ia, ib = {s: i for i, s in enumerate(sa)}, {s: i for i, s in enumerate(sb)}
+    return (np.array([a[ia[s]] for s in order]), np.array([b[ib[s]] for s in order]), order)
+
+
+def _paired_inputs(x, y, seeds_a, seeds_b):
+    if (seeds_a is None) != (seeds_b is None):
+        raise ValueError("a paired test needs seeds for both viewpoints or for neither")
+    if seeds_a is None:
+        if x.size != y.size:
+            raise ValueError(
+                f"paired test: mismatched seeds, {x.size} runs in a and {y.size} in b "
+                "(pass seeds_a/seeds_b to match runs by seed)"
+            )
+        return x, y
+    x, y, _ = align_by_seed(x, y, seeds_a, seeds_b)
+    return x, y
+
+
+def _run_test(test, x, y, rng, n_resamples) -> TestResult:
+    if test == "welch":
+        r = welch_test(x, y)
+    elif test == "mannwhitney":
+        r = mannwhitney_test(x, y)
+    elif test == "permutation":
+        r = permutation_test(x, y, rng=rng, n_resamples=n_resamples)
+    else:
+        r = paired_test(x, y)
+    stat, p = float(r.statistic), float(r.p_value)
+    if not (math.isfinite(stat) and math.isfinite(p)):
+        raise ValueError(f"{test} test is undefined for these scores (zero spread?)")
+    return TestResult(stat, p)
+
+
+def _power_fields(test, x, y, diff, alpha, power_target):
+    """``(power, min_detectable_difference, note)`` for the comparison's design."""
+    if test == "paired":
+        d = x - y
+        sd = float(d.std(ddof=1))  # > 0: _run_test rejected constant differences
+        pw = power.power_paired(diff / sd, d.size, alpha)
+        mdd = power.min_detectable_difference(d.size, sd, alpha, power_target, paired=True)
+        return pw, mdd, None
+    sd = effects.pooled_sd(x, y)
+    if test in ("mannwhitney", "permutation") and min_attainable_p(x.size, y.size) > alpha:
+        p_min = min_attainable_p(x.size, y.size)
+        return 0.0, math.inf, (f"{test} cannot reach p<{alpha:g} with {x.size} vs {y.size} "
+                               f"runs (smallest attainable p = {p_min:.3g})")
+    pw = power.power_two_sample(diff / sd, x.size, y.size, alpha)
+    mdd = power.min_detectable_difference(x.size, sd, alpha, power_target, n_b=y.size)
+    note = None if test == "welch" else "power from the two-sample t approximation"
+    return pw, mdd, note
+
+
+def compare(
+    a,
+    b,
+    test: str = "welch",
+    alpha: float = 0.05,
+    power_target: float = 0.8,
+    rng: RngLike = None,
+    names: tuple[str, str] = ("A", "B"),
+    *,
+    seeds_a=None,
+    seeds_b=None,
+    interval: str | None = None,
+    n_resamples: int = 9999,
+) -> Comparison:
+    """Compare viewpoint ``a`` with ``b``: test, difference interval, effect sizes, power.
+
+    ``test`` is ``"welch"`` (default), ``"mannwhitney"``, ``"permutation"`` or ``"paired"``.
+    The difference interval has confidence ``1 - alpha`` and method ``interval`` (default
+    ``"welch"``, or ``"paired-t"`` for the paired test). For ``"paired"``, runs are matched
+    by ``seeds_a``/``seeds_b`` when given, else by position; mismatched seeds raise
+    ``ValueError``. ``power`` is at the observed difference and pooled spread.
+    """
+    test = check_choice(test, TESTS, "test")
+    alpha = check_probability(alpha, "alpha")
+    power_target = check_probability(power_target, "power_target")
+    n_resamples = check_positive_int(n_resamples, "n_resamples")
+    x, y = as_scores(a, str(names[0])), as_scores(b, str(names[1]))
+    if np.ptp(x) == 0 and np.ptp(y) == 0:
+        raise ValueError(f"{names[0]} and {names[1]} both have zero spread: nothing to test")
+    gen = as_generator(rng)
+    if test == "paired":
+        x, y = _paired_inputs(x, y, seeds_a, seeds_b)
+    result = _run_test(test, x, y, gen, n_resamples)
+    method = interval or ("paired-t" if test == "paired" else "welch")
+    diff = difference_interval(x, y, method, 1 - alpha, rng=gen, n_resamples=n_resamples)
+    g, g_low, g_high = effects.hedges_g_interval(x, y, 1 - alpha)
+    pw, mdd, note = _power_fields(test, x, y, diff.estimate, alpha, power_target)
+    return Comparison(
+        a=str(names[0]), b=str(names[1]), test=test, statistic=result.statistic,
+        p_value=result.p_value, p_adjusted=None, difference=diff, hedges_g=g,
+        hedges_g_low=g_low, hedges_g_high=g_high,
+        prob_improvement=effects.prob_improvement(x, y),
+        cliffs_delta=effects.cliffs_delta(x, y), n_a=int(x.size), n_b=int(y.size),
+        power=float(pw), min_detectable_difference=float(mdd),
+        underpowered=bool(pw < power_target), alpha=alpha, power_target=power_target,
+        note=note,
+    )

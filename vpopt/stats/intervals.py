@@ -1,0 +1,231 @@
+"""Confidence intervals for a viewpoint's mean score and for the difference of two viewpoints.
+
+Layout: ``scores`` (and ``a``, ``b``) are 1-D samples with one score per run (seed), never
+aggregates. Methods:
+
+- ``"t"`` (means) and ``"welch"`` (differences): Student t and Welch-Satterthwaite
+  intervals. The defaults: their coverage on Gaussian data was measured within
+  ``COVERAGE_TOLERANCE`` of nominal down to n = 2 (``benchmarks/stats_calibration.py``).
+- ``"bca"`` and ``"percentile"``: bootstrap intervals from ``scipy.stats.bootstrap``. They
+  under-cover at the sample sizes vpopt can afford (about 80% for a nominal 95% at n = 4);
+  a BCa interval that scipy cannot compute (constant data, a degenerate jackknife) falls
+  back to the percentile interval of the same resamples and says so in ``warning``.
+- ``"paired-t"`` (differences only): the t-interval of the per-seed differences ``a - b``.
+
+Every ``Interval`` records the method used and warns when ``n`` is below
+``VERIFIED_MIN_N[method]``, the smallest n at which that method's coverage was verified.
+The ``*_bounds`` functions are the vectorised cores (last axis = runs) shared with
+``vpopt.stats.calibration``, so the coverage that is measured is the coverage of this code.
+"""
+
+from __future__ import annotations
+
+import warnings
+from collections.abc import Sequence
+
+import numpy as np
+from scipy import stats
+
+from vpopt.stats._checks import (
+    RngLike,
+    as_generator,
+    as_scores,
+    check_choice,
+    check_positive_int,
+    check_probability,
+)
+from vpopt.stats.results import Interval
+
+MEAN_METHODS = ("t", "bca", "percentile")
+DIFFERENCE_METHODS = ("welch", "bca", "percentile", "paired-t")
+
+#: Coverage counts as verified when the measured coverage on Gaussian data is within this
+#: many probability points of the nominal 95% (2,000 simulated data sets per cell).
+COVERAGE_TOLERANCE = 0.025
+
+#: Smallest n (runs per viewpoint; per group for differences) at which each method's
+#: coverage of a nominal 95% interval was measured within COVERAGE_TOLERANCE on Gaussian
+#: data, from ``python benchmarks/stats_calibration.py`` (table in docs/statistics.md).
+#: The t-family is exact under normality, and measured so at n = 2, 4, 8, 16, 32; the
+#: bootstrap intervals first reach 92.5% at n = 32 of the sizes measured (2..32).
+#: ``paired-t`` is the one-sample t-interval of the differences, so the ``t`` row applies.
+VERIFIED_MIN_N: dict[str, int] = {
+    "t": 2,
+    "welch": 2,
+    "paired-t": 2,
+    "bca": 32,
+    "percentile": 32,
+    "dunnett": 2,
+}
+
+BCA_FALLBACK_WARNING = "bca degenerate, fell back to percentile"
+
+
+def coverage_warning(method: str, n: int) -> str | None:
+    """The warning an interval from ``method`` carries at sample size ``n``, or ``None``."""
+    need = VERIFIED_MIN_N.get(method)
+    if need is None:
+        return f"coverage of {method!r} has not been verified at any n"
+    if n < need:
+        return f"n={n} below {need}, the smallest n at which {method!r} coverage was verified"
+    return None
+
+
+def join_warnings(*parts: str | None) -> str | None:
+    """``"; "``-joined non-empty warnings, or ``None`` when there are none."""
+    kept = [p for p in parts if p]
+    return "; ".join(kept) if kept else None
+
+
+# --- vectorised cores: the last axis holds the runs, leading axes are independent batches
+
+
+def t_bounds(x: np.ndarray, confidence: float = 0.95):
+    """Student t interval of the mean along the last axis: ``(mean, low, high)``."""
+    x = np.asarray(x, dtype=float)
+    n = x.shape[-1]
+    mean = x.mean(axis=-1)
+    half = stats.t.ppf(0.5 + confidence / 2, n - 1) * x.std(axis=-1, ddof=1) / np.sqrt(n)
+    return mean, mean - half, mean + half
+
+
+def welch_bounds(a: np.ndarray, b: np.ndarray, confidence: float = 0.95):
+    """Welch interval of ``mean(a) - mean(b)`` along the last axis: ``(diff, low, high)``.
+
+    Where both samples have zero spread the interval collapses to the point estimate (the
+    Welch-Satterthwaite df is 0/0 there, and any finite df gives a zero half-width).
+    """
+    a, b = np.asarray(a, dtype=float), np.asarray(b, dtype=float)
+    na, nb = a.shape[-1], b.shape[-1]
+    va = a.var(axis=-1, ddof=1) / na
+    vb = b.var(axis=-1, ddof=1) / nb
+    diff = a.mean(axis=-1) - b.mean(axis=-1)
+    se2 = va + vb
+    denom = va**2 / (na - 1) + vb**2 / (nb - 1)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        df = np.where(denom > 0, se2**2 / np.where(denom > 0, denom, 1.0), na + nb - 2)
+    half = stats.t.ppf(0.5 + confidence / 2, df) * np.sqrt(se2)
+    return diff, diff - half, diff + half
+
+
+def _mean_stat(x, axis=-1):
+    return np.mean(x, axis=axis)
+
+
+def _diff_stat(a, b, axis=-1):
+    return np.mean(a, axis=axis) - np.mean(b, axis=axis)
+
+
+def bootstrap_bounds(
+    samples: Sequence[np.ndarray],
+    method: str,
+    confidence: float,
+    rng: np.random.Generator,
+    n_resamples: int,
+):
+    """Bootstrap interval of the mean (one sample) or mean difference (two samples).
+
+    Returns ``(low, high, fell_back)``; ``fell_back`` marks batches where BCa was not
+    finite and the percentile interval of the same bootstrap distribution was used.
+    """
+    stat = _mean_stat if len(samples) == 1 else _diff_stat
+    kw = dict(vectorized=True, axis=-1, confidence_level=confidence)
+    with warnings.catch_warnings():
+        # Degenerate BCa shows up as NaN bounds (handled below) plus a warning; the
+        # result's ``warning`` field is where vpopt reports it.
+        warnings.simplefilter("ignore")
+        res = stats.bootstrap(tuple(samples), stat, n_resamples=n_resamples, method=method,
+                              rng=rng, **kw)
+        low, high = (np.asarray(v, dtype=float) for v in res.confidence_interval)
+        fell_back = ~(np.isfinite(low) & np.isfinite(high))
+        if method.lower() == "bca" and fell_back.any():
+            # n_resamples=0 reuses the existing bootstrap distribution: no new draws.
+            pct = stats.bootstrap(tuple(samples), stat, n_resamples=0, method="percentile",
+                                  bootstrap_result=res, rng=rng, **kw)
+            p_low, p_high = (np.asarray(v, dtype=float) for v in pct.confidence_interval)
+            low, high = np.where(fell_back, p_low, low), np.where(fell_back, p_high, high)
+    return low, high, fell_back
+
+
+# --- public, validated single-sample API
+
+
+def mean_interval(
+    scores,
+    method: str = "t",
+    confidence: float = 0.95,
+    rng: RngLike = None,
+    n_resamples: int = 9999,
+) -> Interval:
+    """Confidence interval for the mean of one viewpoint's run scores.
+
+    ``method`` is ``"t"`` (default), ``"bca"`` or ``"percentile"``; ``rng`` seeds the
+    bootstrap (a Generator is used as is, and the global numpy RNG is never touched).
+    Raises ``ValueError`` for NaN scores, fewer than two runs or an unknown method.
+    """
+    method = check_choice(method, MEAN_METHODS, "method")
+    confidence = check_probability(confidence, "confidence")
+    x = as_scores(scores, "scores")
+    n = x.size
+    zero_spread = "all scores are equal: zero-width interval" if np.ptp(x) == 0 else None
+    if method == "t":
+        est, low, high = t_bounds(x, confidence)
+        used, fallback = "t", None
+    else:
+        n_resamples = check_positive_int(n_resamples, "n_resamples")
+        low, high, fell = bootstrap_bounds([x], method, confidence, as_generator(rng),
+                                           n_resamples)
+        est = x.mean()
+        used = "percentile" if fell else method
+        fallback = BCA_FALLBACK_WARNING if fell else None
+    return Interval(
+        estimate=float(est), low=float(low), high=float(high), confidence=confidence,
+        method=used, n=n,
+        warning=join_warnings(coverage_warning(used, n), fallback, zero_spread),
+    )
+
+
+def difference_interval(
+    a,
+    b,
+    method: str = "welch",
+    confidence: float = 0.95,
+    rng: RngLike = None,
+    n_resamples: int = 9999,
+) -> Interval:
+    """Confidence interval for ``mean(a) - mean(b)`` of two viewpoints' run scores.
+
+    ``method`` is ``"welch"`` (default), ``"bca"``, ``"percentile"`` (two-sample bootstrap:
+    each viewpoint resampled on its own) or ``"paired-t"`` (``a[i]`` and ``b[i]`` share a
+    seed; equal lengths required). ``n`` of the result is the smaller sample size.
+    """
+    method = check_choice(method, DIFFERENCE_METHODS, "method")
+    confidence = check_probability(confidence, "confidence")
+    x, y = as_scores(a, "a"), as_scores(b, "b")
+    if method == "paired-t":
+        if x.size != y.size:
+            raise ValueError(f"paired-t needs one b per a, got {x.size} and {y.size} runs")
+        inner = mean_interval(x - y, "t", confidence)
+        return Interval(inner.estimate, inner.low, inner.high, confidence, "paired-t",
+                        inner.n, join_warnings(coverage_warning("paired-t", inner.n),
+                                               _zero_spread(x - y)))
+    n = min(x.size, y.size)
+    if method == "welch":
+        est, low, high = welch_bounds(x, y, confidence)
+        used, fallback = "welch", None
+    else:
+        n_resamples = check_positive_int(n_resamples, "n_resamples")
+        low, high, fell = bootstrap_bounds([x, y], method, confidence, as_generator(rng),
+                                           n_resamples)
+        est = x.mean() - y.mean()
+        used = "percentile" if fell else method
+        fallback = BCA_FALLBACK_WARNING if fell else None
+    zero = "both samples have zero spread" if np.ptp(x) == 0 and np.ptp(y) == 0 else None
+    return Interval(
+        estimate=float(est), low=float(low), high=float(high), confidence=confidence,
+        method=used, n=n, warning=join_warnings(coverage_warning(used, n), fallback, zero),
+    )
+
+
+def _zero_spread(d: np.ndarray) -> str | None:
+    return "all differences are equal: zero-width interval" if np.ptp(d) == 0 else None

@@ -1,0 +1,128 @@
+"""The paper's training schedule, shared by the VAE and the MDN-RNN.
+
+Adam at a start learning rate; the held-out loss is evaluated after every epoch; the
+learning rate is halved by ``ReduceLROnPlateau(factor=0.5, patience=lr_patience,
+threshold=0)`` (torch halves on the ``lr_patience + 1``-th epoch in a row without a new
+best); training stops after ``stop_patience`` epochs in a row without a new best or at
+``max_epochs``; the weights of the best held-out epoch are restored at the end.
+"Improved" means strictly below the best held-out loss so far, for both rules.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+import torch
+from torch import nn
+
+#: progress(epoch (1-based), max_epochs, metrics of that epoch)
+Progress = Callable[[int, int, dict[str, Any]], None]
+
+
+@dataclass(frozen=True)
+class Schedule:
+    """The fields of a ``Budget`` one training run uses."""
+
+    lr: float
+    max_epochs: int
+    batch: int
+    lr_patience: int
+    stop_patience: int
+
+
+def derive_seed(seed: int, stream: int) -> int:
+    """An independent 63-bit seed for random stream ``stream`` of run ``seed``."""
+    state = np.random.SeedSequence([int(seed), int(stream)]).generate_state(2, np.uint32)
+    return int((int(state[0]) << 31) ^ int(state[1]))
+
+
+def generator(seed: int, stream: int) -> torch.Generator:
+    """A CPU ``torch.Generator`` seeded with ``derive_seed(seed, stream)``."""
+    return torch.Generator().manual_seed(derive_seed(seed, stream))
+
+
+@contextmanager
+def seeded_init(seed: int) -> Iterator[None]:
+    """Seed torch's global RNG for weight initialisation without disturbing the caller's."""
+    with torch.random.fork_rng(devices=[]):
+        torch.manual_seed(derive_seed(seed, 0))
+        yield
+
+
+def _check_finite(name: str, metrics: dict[str, float], epoch: int, lr: float) -> None:
+    if not all(math.isfinite(v) for v in metrics.values()):
+        raise FloatingPointError(
+            f"{name} training diverged at epoch {epoch} (lr={lr:g}): {metrics}")
+
+
+def fit(
+    name: str, model: nn.Module, train_epoch: Callable[[torch.optim.Optimizer], dict[str, float]],
+    evaluate: Callable[[], dict[str, float]], schedule: Schedule,
+    progress: Progress | None = None,
+) -> dict[str, Any]:
+    """Run the schedule. ``train_epoch(optimizer)`` makes one pass and returns mean train
+    metrics (key ``"loss"`` required); ``evaluate()`` returns held-out metrics (same keys).
+
+    Returns the history ``{"epochs": [per-epoch dict], "best_epoch", "best_heldout_loss",
+    "stop_reason", "seconds"}``; each epoch dict holds ``epoch``, ``lr`` (used that epoch),
+    ``train_<key>``, ``heldout_<key>``, ``improved`` and ``seconds``. The model is left
+    with the best epoch's weights.
+    """
+    optimizer = torch.optim.Adam(model.parameters(), lr=schedule.lr)
+    scheduler = torch.optim.lr_scheduler.ReduceLROnPlateau(
+        optimizer, mode="min", factor=0.5, patience=schedule.lr_patience, threshold=0.0)
+    best, best_epoch, best_state, bad = math.inf, 0, None, 0
+    epochs: list[dict[str, Any]] = []
+    stop_reason, start = "max_epochs", time.perf_counter()
+    for epoch in range(1, schedule.max_epochs + 1):
+        t0, lr = time.perf_counter(), float(optimizer.param_groups[0]["lr"])
+        model.train()
+        train = train_epoch(optimizer)
+        model.eval()
+        with torch.no_grad():
+            held = evaluate()
+        _check_finite(name, {**train, **{f"heldout_{k}": v for k, v in held.items()}}, epoch, lr)
+        improved = held["loss"] < best
+        if improved:
+            best, best_epoch, bad = held["loss"], epoch, 0
+            best_state = {k: v.detach().clone() for k, v in model.state_dict().items()}
+        else:
+            bad += 1
+        scheduler.step(held["loss"])
+        record: dict[str, Any] = {"epoch": epoch, "lr": lr}
+        record.update({f"train_{k}": float(v) for k, v in train.items()})
+        record.update({f"heldout_{k}": float(v) for k, v in held.items()})
+        record.update(improved=improved, seconds=time.perf_counter() - t0)
+        epochs.append(record)
+        if progress is not None:
+            progress(epoch, schedule.max_epochs, record)
+        if bad >= schedule.stop_patience:
+            stop_reason = "early_stop"
+            break
+    if best_state is not None:
+        model.load_state_dict(best_state)
+    model.eval()
+    return {"epochs": epochs, "best_epoch": best_epoch, "best_heldout_loss": best,
+            "stop_reason": stop_reason, "seconds": time.perf_counter() - start}
+
+
+class MeanMeter:
+    """Batch-size-weighted running means of a dict of scalar tensors."""
+
+    def __init__(self) -> None:
+        self.sums: dict[str, float] = {}
+        self.count = 0
+
+    def add(self, metrics: dict[str, torch.Tensor], n: int) -> None:
+        for k, v in metrics.items():
+            self.sums[k] = self.sums.get(k, 0.0) + float(v.detach()) * n
+        self.count += n
+
+    def means(self) -> dict[str, float]:
+        return {k: s / max(self.count, 1) for k, s in self.sums.items()}

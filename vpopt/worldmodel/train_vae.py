@@ -1,0 +1,163 @@
+"""VAE training on rollout frames with the paper's schedule, and decoder-collapse detection.
+
+Frames stay uint8 in memory and are converted to float per batch. Randomness comes only
+from ``seed``: weight init (``seeded_init``), the per-epoch shuffle and the training
+``eps`` (one generator), the held-out ``eps`` (a second generator, re-seeded at every
+evaluation so held-out losses of different epochs are comparable). With
+``torch.set_num_threads(1)`` the same data and seed give bit-identical weights.
+
+Collapse: measured on the reaching scene, Adam at the paper's lr 0.001 with the summed
+loss killed the decoder (all-white reconstructions, KL ~ 0) within two epochs, while
+3e-4 trained normally. ``check_vae_collapse`` catches that state after training.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+import torch
+
+from vpopt.objective.budget import Budget
+from vpopt.worldmodel.fitting import MeanMeter, Progress, Schedule, fit, generator, seeded_init
+from vpopt.worldmodel.vae import VAE, to_float_images, vae_loss
+
+
+class VAECollapseError(ValueError):
+    """The trained VAE ignores its latent (KL ~ 0, reconstructions ~ the mean image)."""
+
+    def __init__(self, message: str, stats: dict[str, float]) -> None:
+        super().__init__(message)
+        self.stats = stats
+        #: set by ``train_vae``: the training history, for the run's log
+        self.history: dict[str, Any] | None = None
+
+
+def flat_frames(frames: Any, channels: int = 3, size: int = 64) -> np.ndarray:
+    """``(..., C, size, size)`` frames (e.g. ``(R, T, 3, 64, 64)`` uint8) -> ``(N, C, size, size)``
+    numpy view, dtype kept. Raises ``ValueError`` for another shape or no frames."""
+    arr = frames.numpy() if isinstance(frames, torch.Tensor) else np.asarray(frames)
+    if arr.ndim < 4 or arr.shape[-3:] != (channels, size, size):
+        raise ValueError(f"frames must be (..., {channels}, {size}, {size}), got {arr.shape}")
+    flat = arr.reshape((-1, channels, size, size))
+    if flat.shape[0] == 0:
+        raise ValueError("no frames given")
+    return flat
+
+
+def _mean_image(frames: np.ndarray, batch: int) -> torch.Tensor:
+    total = torch.zeros(frames.shape[1:], dtype=torch.float64)
+    for i in range(0, frames.shape[0], batch):
+        total += to_float_images(frames[i:i + batch], frames.shape[1]).sum(0, dtype=torch.float64)
+    return (total / frames.shape[0]).to(torch.float32)
+
+
+def vae_collapse_stats(model: VAE, frames: Any, batch_size: int = 256,
+                       seed: int = 0) -> dict[str, float]:
+    """Diagnostics on ``frames``, reproducible (``eps`` from a generator seeded by ``seed``).
+
+    ``kl_per_image``: mean KL(q(z|x) || N(0, I)) in nats; ``recon_error``: mean per-image
+    summed squared error of the reconstruction from a SAMPLED ``z`` (what the decoder is
+    trained on: early in training a decoder can do well on ``z ~ q`` but badly at the
+    atypical point ``z = mu``); ``mean_image_error``: the same error for predicting the
+    frames' mean image every time; ``relative_error``: their ratio; ``latent_std``: the
+    spread of ``mu`` across frames (mean over dims), ~0 when the encoder carries nothing.
+    """
+    x_all = flat_frames(frames, model.config["channels"], model.image_size)
+    mean_img = _mean_image(x_all, batch_size)
+    gen = generator(seed, 4)
+    meter, mus = MeanMeter(), []
+    was_training = model.training
+    model.eval()
+    try:
+        with torch.no_grad():
+            for i in range(0, x_all.shape[0], batch_size):
+                x = to_float_images(x_all[i:i + batch_size], x_all.shape[1])
+                recon, mu, log_sigma = model(x, generator=gen)
+                parts = vae_loss(recon, x, mu, log_sigma)
+                base = (x - mean_img).pow(2).flatten(1).sum(1).mean()
+                meter.add({"kl": parts["kl"], "recon": parts["recon"], "base": base}, len(x))
+                mus.append(mu)
+    finally:
+        model.train(was_training)
+    m = meter.means()
+    spread = torch.cat(mus).std(0, unbiased=False).mean() if meter.count > 1 else torch.zeros(())
+    return {"kl_per_image": m["kl"], "recon_error": m["recon"], "mean_image_error": m["base"],
+            "relative_error": m["recon"] / max(m["base"], 1e-12),
+            "latent_std": float(spread), "n_frames": float(meter.count)}
+
+
+def check_vae_collapse(model: VAE, frames: Any, lr: float | None = None,
+                       kl_threshold: float = 0.5, margin: float = 0.05) -> dict[str, float]:
+    """Raise ``VAECollapseError`` if the VAE has collapsed on ``frames``; else return the stats.
+
+    Collapsed = mean KL per image below ``kl_threshold`` nats AND the reconstruction error
+    of ``decode(mu)`` no better than ``(1 - margin)`` times the mean-image error.
+    """
+    s = vae_collapse_stats(model, frames)
+    if s["kl_per_image"] < kl_threshold and s["relative_error"] > 1.0 - margin:
+        lr_txt = "unknown" if lr is None else f"{lr:g}"
+        raise VAECollapseError(
+            f"VAE collapsed (dead decoder): mean KL {s['kl_per_image']:.3g} nats/image "
+            f"(< {kl_threshold:g}) and reconstruction error {s['recon_error']:.4g} is "
+            f"{s['relative_error']:.1%} of the mean-image error {s['mean_image_error']:.4g} "
+            f"(not {margin:.0%} better) on {int(s['n_frames'])} frames; lr={lr_txt}. "
+            "The reconstructions ignore the latent, so a controller trained on it would "
+            "see nothing; lower budget.vae_lr (3e-4 trained normally where 1e-3 collapsed).",
+            s)
+    return s
+
+
+def _vae_epoch(model: VAE, frames: np.ndarray, batch: int, gen: torch.Generator,
+               optimizer: torch.optim.Optimizer | None) -> dict[str, float]:
+    """One pass over ``frames``: shuffled and trained if ``optimizer``, else evaluated."""
+    n = frames.shape[0]
+    order = torch.randperm(n, generator=gen).numpy() if optimizer is not None else np.arange(n)
+    meter = MeanMeter()
+    for i in range(0, n, batch):
+        x = to_float_images(frames[order[i:i + batch]], frames.shape[1])
+        recon, mu, log_sigma = model(x, generator=gen)
+        parts = vae_loss(recon, x, mu, log_sigma)
+        if optimizer is not None:
+            optimizer.zero_grad(set_to_none=True)
+            parts["loss"].backward()
+            optimizer.step()
+        meter.add(parts, len(x))
+    return meter.means()
+
+
+def train_vae(frames_train: Any, frames_heldout: Any, budget: Budget, seed: int,
+              progress: Progress | None = None, *, latent_dim: int = 32,
+              check_collapse: bool = True, eval_batch: int = 256) -> tuple[VAE, dict[str, Any]]:
+    """Train a ``VAE`` on ``frames_train``, early-stopped on ``frames_heldout``.
+
+    Frames: uint8 ``(..., 3, 64, 64)`` (e.g. ``(R, T, 3, 64, 64)``), split by rollout by the
+    caller. Uses ``budget.vae_lr``, ``vae_batch``, ``vae_epochs``, ``lr_patience`` and
+    ``stop_patience`` (see ``fitting``). Returns the best-held-out model (eval mode) and the
+    history of ``fitting.fit`` plus ``n_train``, ``n_heldout`` and ``collapse`` (the
+    diagnostics on the held-out frames). Raises ``VAECollapseError`` if the model collapsed
+    (with ``check_collapse``); the error's ``stats`` and ``history`` carry the diagnostics.
+    """
+    train, held = flat_frames(frames_train), flat_frames(frames_heldout)
+    schedule = Schedule(budget.vae_lr, budget.vae_epochs, budget.vae_batch,
+                        budget.lr_patience, budget.stop_patience)
+    with seeded_init(seed):
+        model = VAE(latent_dim=latent_dim, channels=train.shape[1])
+    train_gen = generator(seed, 1)
+
+    def evaluate() -> dict[str, float]:
+        return _vae_epoch(model, held, eval_batch, generator(seed, 2), None)
+
+    history = fit("VAE", model,
+                  lambda opt: _vae_epoch(model, train, schedule.batch, train_gen, opt),
+                  evaluate, schedule, progress)
+    history.update(n_train=int(train.shape[0]), n_heldout=int(held.shape[0]))
+    if not check_collapse:
+        history["collapse"] = vae_collapse_stats(model, held)
+        return model, history
+    try:
+        history["collapse"] = check_vae_collapse(model, held, lr=budget.vae_lr)
+    except VAECollapseError as err:
+        err.history = history
+        raise
+    return model, history
