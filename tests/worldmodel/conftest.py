@@ -19,17 +19,20 @@ from vpopt.objective.budget import Budget
 TARGETS = np.array([[0.1, 0.1], [0.9, 0.1], [0.1, 0.9], [0.9, 0.9]])
 
 
-def _render(tips: np.ndarray, corners: np.ndarray, size: int = 64) -> np.ndarray:
-    """tips (R, T, 3) in [0, 1], corners (R,) -> frames uint8 (R, T, 3, size, size)."""
+def _render(tips: np.ndarray, corners: np.ndarray, background: np.ndarray,
+            size: int = 64) -> np.ndarray:
+    """tips (R, T, 3) in [0, 1], corners (R,), background (R, 3) uint8 -> frames uint8
+    (R, T, 3, size, size)."""
     n_roll, n_steps = tips.shape[:2]
     yy, xx = np.mgrid[0:size, 0:size]
-    frames = np.full((n_roll, n_steps, 3, size, size), 30, dtype=np.uint8)
-    tx = (4 + TARGETS[corners] * (size - 16)).astype(int)  # (R, 2) top-left of the square
+    frames = np.empty((n_roll, n_steps, 3, size, size), dtype=np.uint8)
+    frames[:] = background[:, None, :, None, None]
+    tx = (2 + TARGETS[corners] * (size - 16)).astype(int)  # (R, 2) top-left of the square
     for r in range(n_roll):
-        frames[r, :, 0, tx[r, 1]:tx[r, 1] + 8, tx[r, 0]:tx[r, 0] + 8] = 230
+        frames[r, :, 0, tx[r, 1]:tx[r, 1] + 12, tx[r, 0]:tx[r, 0] + 12] = 230
     cx = 8 + tips[..., 0] * (size - 16)
     cy = 8 + tips[..., 1] * (size - 16)
-    rad = 3 + 5 * tips[..., 2]
+    rad = 5 + 6 * tips[..., 2]
     disk = ((xx - cx[..., None, None]) ** 2 + (yy - cy[..., None, None]) ** 2
             <= rad[..., None, None] ** 2)
     frames[:, :, 1][disk] = 220
@@ -51,7 +54,8 @@ def make_blob_rollouts(n_rollouts: int, n_steps: int = 50, seed: int = 0,
     targets = np.concatenate([TARGETS[corners], np.full((n_rollouts, 1), 0.5)], axis=1)
     nxt = np.clip(tips + 3 * actions, 0.0, 1.0)
     rewards = -np.linalg.norm(nxt - targets[:, None], axis=-1)
-    return {"frames": _render(tips, corners), "actions": actions,
+    background = rng.integers(0, 120, (n_rollouts, 3)).astype(np.uint8)
+    return {"frames": _render(tips, corners, background), "actions": actions,
             "rewards": rewards.astype(np.float32), "tips": tips.astype(np.float32),
             "targets": targets.astype(np.float32), "corners": corners.astype(np.int64)}
 
@@ -63,7 +67,13 @@ def tiny_budget(**changes) -> Budget:
     return dataclasses.replace(base, **changes)
 
 
-@pytest.fixture(autouse=True)
+@pytest.fixture(name="tiny_budget", scope="session")
+def _tiny_budget_fixture():
+    """``tiny_budget(**changes) -> Budget`` (a fixture: test modules never import conftest)."""
+    return tiny_budget
+
+
+@pytest.fixture(autouse=True, scope="module")
 def _one_thread():
     """One torch thread, as in the pipeline's worker processes (and for determinism)."""
     before = torch.get_num_threads()
@@ -76,5 +86,5 @@ def _one_thread():
 def blobs() -> dict[str, dict[str, np.ndarray]]:
     """Train/held-out split by rollout."""
     train = make_blob_rollouts(16, n_steps=20, seed=1)
-    held = make_blob_rollouts(8, n_steps=20, seed=2)
+    held = make_blob_rollouts(8, n_steps=10, seed=2)
     return {"train": train, "heldout": held}

@@ -84,12 +84,12 @@ class Budget:
 PRESETS: dict[str, Budget] = {
     "paper": Budget(name="paper", rollouts=2000, vae_epochs=200, mdrnn_epochs=60,
                     generations=10_000, popsize=24, checkpoint_every=100),
-    "quick": Budget(name="quick", rollouts=160, vae_epochs=8, mdrnn_epochs=8,
-                    lr_patience=2, stop_patience=4, generations=100, popsize=12,
+    "quick": Budget(name="quick", rollouts=100, vae_epochs=4, mdrnn_epochs=10,
+                    lr_patience=2, stop_patience=4, generations=40, popsize=8,
                     checkpoint_every=10),
     "smoke": Budget(name="smoke", rollouts=8, vae_epochs=1, mdrnn_epochs=1, vae_batch=32,
-                    mdrnn_batch=4, generations=10, popsize=4, checkpoint_every=5,
-                    check_collapse=False),
+                    mdrnn_batch=4, generations=6, popsize=4, eval_every=2,
+                    checkpoint_every=2, check_collapse=False),
 }
 
 

@@ -208,6 +208,8 @@ class StudyConfig:
 
 
 _TABLES = ("search", "sampler", "budget", "scene", "storage", "confirm")
+#: ``sampler = "tpe"`` is short for ``[sampler] name = "tpe"``, and so on.
+_SHORTHAND = {"sampler": "name", "storage": "url", "budget": "preset"}
 
 
 def _table(data: dict[str, Any], key: str, shorthand: str | None = None) -> dict[str, Any]:
@@ -240,8 +242,7 @@ def _budget(values: dict[str, Any]) -> Budget:
 def from_dict(data: dict[str, Any], *, default_name: str = "study") -> StudyConfig:
     """A validated :class:`StudyConfig` from a parsed study file (``dict`` as from TOML)."""
     data = dict(data)
-    tables = {key: _table(data, key, {"sampler": "name", "storage": "url"}.get(key))
-              for key in _TABLES}
+    tables = {key: _table(data, key, _SHORTHAND.get(key)) for key in _TABLES}
     data.setdefault("name", default_name)
     for key in ("source_text", "source_path"):
         _require(key not in data, f"unknown StudyConfig key {key!r} (set by the loader)")
@@ -276,10 +277,10 @@ def apply_overrides(data: dict[str, Any], overrides: dict[str, Any]) -> dict[str
         elif key in table_keys:
             table, sub = table_keys[key]
             current = data.get(table, {})
-            current = {{"sampler": "name", "storage": "url"}[table]: current} \
-                if isinstance(current, str) else dict(current)
-            current[sub] = value
-            data[table] = current
+            if isinstance(current, str) and table in _SHORTHAND:
+                current = {_SHORTHAND[table]: current}
+            if isinstance(current, dict):  # anything else is reported by from_dict
+                data[table] = {**current, sub: value}
         else:
             data[renames.get(key, key)] = value
     return data

@@ -22,6 +22,7 @@ import numpy as np
 from sklearn.exceptions import ConvergenceWarning
 from sklearn.gaussian_process import GaussianProcessRegressor
 from sklearn.gaussian_process.kernels import ConstantKernel, Matern, WhiteKernel
+from threadpoolctl import threadpool_limits
 
 from vpopt.search.space import Zone, angular_distance
 
@@ -60,7 +61,8 @@ class SphereGP:
             kernel=_kernel(), alpha=1e-8, normalize_y=False,
             n_restarts_optimizer=self.n_restarts if len(y) > 2 else 0,
             random_state=self.random_state)
-        with warnings.catch_warnings():
+        # One BLAS thread: these matrices are tiny and threads cost 10x (measured).
+        with warnings.catch_warnings(), threadpool_limits(1):
             # Hyperparameters at a bound are expected with few points; not an error.
             warnings.simplefilter("ignore", ConvergenceWarning)
             self._gp.fit(self.zone.features(points), (y - self._mean) / self._scale)
@@ -81,13 +83,15 @@ class SphereGP:
         other = SphereGP(self.zone, self.random_state, self.n_restarts)
         other._mean, other._scale = self._mean, self._scale
         other._gp = GaussianProcessRegressor(kernel=gp.kernel_, alpha=1e-8, optimizer=None)
-        other._gp.fit(x, y)
+        with threadpool_limits(1):
+            other._gp.fit(x, y)
         return other
 
     def predict(self, points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """Posterior mean and latent standard deviation, in the units of the trial values."""
         gp = self._require()
-        mean, sd = gp.predict(self.zone.features(points), return_std=True)
+        with threadpool_limits(1):
+            mean, sd = gp.predict(self.zone.features(points), return_std=True)
         latent_var = np.maximum(sd**2 - self.noise_variance, 1e-12)
         return self._mean + self._scale * mean, self._scale * np.sqrt(latent_var)
 

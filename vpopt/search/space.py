@@ -19,7 +19,6 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
-from scipy.stats import qmc
 
 from vpopt.config import doc
 from vpopt.scene.viewpoint import DEFAULT_RADIUS, PAPER_GRID, Viewpoint
@@ -112,7 +111,9 @@ class Zone:
         return None
 
 
-def _sobol(seed: int) -> qmc.Sobol:
+def _sobol(seed: int) -> Any:
+    from scipy.stats import qmc  # lazily: scipy.stats costs a second to import
+
     try:  # scipy >= 1.15 names the generator ``rng``; older releases call it ``seed``.
         return qmc.Sobol(d=3, scramble=True, rng=np.random.default_rng(seed))
     except TypeError:  # pragma: no cover - old scipy

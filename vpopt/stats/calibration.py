@@ -22,7 +22,6 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from statsmodels.stats.multitest import multipletests
 
 from vpopt.stats import hypothesis
 from vpopt.stats._checks import RngLike, as_generator, check_choice
@@ -150,5 +149,21 @@ def familywise_error(procedure: str, n: int, k: int = 6, n_sims: int = 1000,
     p = hypothesis.welch_test(x[:, ia, :], x[:, ib, :]).p_value  # (n_sims, pairs)
     if procedure == "none":
         return float(np.mean(np.any(p < alpha, axis=1)))
-    hits = sum(bool(multipletests(row, alpha=alpha, method="holm")[0].any()) for row in p)
-    return hits / n_sims
+    return float(np.mean(np.any(holm_adjust(p) < alpha, axis=1)))
+
+
+def holm_adjust(p_values) -> np.ndarray:
+    """Holm step-down adjusted p-values along the last axis (batched).
+
+    Equal to ``statsmodels.stats.multitest.multipletests(p, method="holm")[1]`` row by row
+    (tested), which ``pairwise`` uses; statsmodels runs ``gc.collect()`` on every call
+    (~50 ms), too slow for thousands of simulated families.
+    """
+    p = np.asarray(p_values, dtype=float)
+    m = p.shape[-1]
+    order = np.argsort(p, axis=-1)
+    ranked = np.take_along_axis(p, order, axis=-1) * np.arange(m, 0, -1)
+    ranked = np.minimum(np.maximum.accumulate(ranked, axis=-1), 1.0)
+    out = np.empty_like(ranked)
+    np.put_along_axis(out, order, ranked, axis=-1)
+    return out

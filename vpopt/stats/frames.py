@@ -211,7 +211,7 @@ def many_to_one(runs: pd.DataFrame, baseline: tuple[float, float], alpha: float 
 def _dunnett_row(key, base, x, control, stat, p, low, high, alpha, power_target, k):
     n = min(x.size, control.size)
     diff = Interval(float(x.mean() - control.mean()), low, high, 1 - alpha, "dunnett", n,
-                    join_warnings(coverage_warning("dunnett", n)))
+                    join_warnings(coverage_warning("dunnett", n, "difference")))
     g, g_low, g_high = effects.hedges_g_interval(x, control, 1 - alpha)
     sd = effects.pooled_sd(x, control)
     pw = power.power_two_sample(diff.estimate / sd, x.size, control.size, alpha / k)

@@ -7,7 +7,8 @@ aggregates. Methods:
   intervals. The defaults: their coverage on Gaussian data was measured within
   ``COVERAGE_TOLERANCE`` of nominal down to n = 2 (``benchmarks/stats_calibration.py``).
 - ``"bca"`` and ``"percentile"``: bootstrap intervals from ``scipy.stats.bootstrap``. They
-  under-cover at the sample sizes vpopt can afford (about 80% for a nominal 95% at n = 4);
+  under-cover at the sample sizes vpopt can afford (about 80% for a nominal 95% at n = 4,
+  reaching 92.5% only at n = 32 for a mean and n = 16 per group for a difference);
   a BCa interval that scipy cannot compute (constant data, a degenerate jackknife) falls
   back to the percentile interval of the same resamples and says so in ``warning``.
 - ``"paired-t"`` (differences only): the t-interval of the per-seed differences ``a - b``.
@@ -45,27 +46,24 @@ COVERAGE_TOLERANCE = 0.025
 
 #: Smallest n (runs per viewpoint; per group for differences) at which each method's
 #: coverage of a nominal 95% interval was measured within COVERAGE_TOLERANCE on Gaussian
-#: data, from ``python benchmarks/stats_calibration.py`` (table in docs/statistics.md).
-#: The t-family is exact under normality, and measured so at n = 2, 4, 8, 16, 32; the
-#: bootstrap intervals first reach 92.5% at n = 32 of the sizes measured (2..32).
-#: ``paired-t`` is the one-sample t-interval of the differences, so the ``t`` row applies.
-VERIFIED_MIN_N: dict[str, int] = {
-    "t": 2,
-    "welch": 2,
-    "paired-t": 2,
-    "bca": 32,
-    "percentile": 32,
-    "dunnett": 2,
+#: data, at every measured n from there up (n = 2, 4, 8, 16, 32), by
+#: ``python benchmarks/stats_calibration.py`` (table in docs/statistics.md). The t-family
+#: is exact under normality. ``paired-t`` is the one-sample t-interval of the per-seed
+#: differences, so the ``t`` row applies to it; ``dunnett`` is verified through its
+#: family-wise error under the global null (1 - simultaneous coverage).
+VERIFIED_MIN_N: dict[str, dict[str, int]] = {
+    "mean": {"t": 2, "bca": 32, "percentile": 32},
+    "difference": {"welch": 2, "paired-t": 2, "bca": 16, "percentile": 16, "dunnett": 2},
 }
 
 BCA_FALLBACK_WARNING = "bca degenerate, fell back to percentile"
 
 
-def coverage_warning(method: str, n: int) -> str | None:
-    """The warning an interval from ``method`` carries at sample size ``n``, or ``None``."""
-    need = VERIFIED_MIN_N.get(method)
+def coverage_warning(method: str, n: int, kind: str = "mean") -> str | None:
+    """The warning a ``kind`` (``"mean"``/``"difference"``) interval carries at ``n``, or None."""
+    need = VERIFIED_MIN_N[kind].get(method)
     if need is None:
-        return f"coverage of {method!r} has not been verified at any n"
+        return f"coverage of {method!r} ({kind}) has not been verified at any n"
     if n < need:
         return f"n={n} below {need}, the smallest n at which {method!r} coverage was verified"
     return None
@@ -206,9 +204,10 @@ def difference_interval(
         if x.size != y.size:
             raise ValueError(f"paired-t needs one b per a, got {x.size} and {y.size} runs")
         inner = mean_interval(x - y, "t", confidence)
+        warning = join_warnings(coverage_warning("paired-t", inner.n, "difference"),
+                                _zero_spread(x - y))
         return Interval(inner.estimate, inner.low, inner.high, confidence, "paired-t",
-                        inner.n, join_warnings(coverage_warning("paired-t", inner.n),
-                                               _zero_spread(x - y)))
+                        inner.n, warning)
     n = min(x.size, y.size)
     if method == "welch":
         est, low, high = welch_bounds(x, y, confidence)
@@ -223,7 +222,8 @@ def difference_interval(
     zero = "both samples have zero spread" if np.ptp(x) == 0 and np.ptp(y) == 0 else None
     return Interval(
         estimate=float(est), low=float(low), high=float(high), confidence=confidence,
-        method=used, n=n, warning=join_warnings(coverage_warning(used, n), fallback, zero),
+        method=used, n=n,
+        warning=join_warnings(coverage_warning(used, n, "difference"), fallback, zero),
     )
 
 

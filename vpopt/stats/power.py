@@ -59,8 +59,9 @@ def _nct(x, df, ncp, upper: bool):
     if bad.any():
         x, df, ncp = np.broadcast_arrays(*(np.asarray(v, dtype=float) for v in (x, df, ncp)))
         out = out.copy()
-        for i in zip(*np.nonzero(bad), strict=True):
-            out[i] = _nct_quad(float(x[i]), float(df[i]), float(ncp[i]), upper)
+        for i in np.ndindex(out.shape):  # rare entries: a loop is fine
+            if bad[i]:
+                out[i] = _nct_quad(float(x[i]), float(df[i]), float(ncp[i]), upper)
     return out
 
 

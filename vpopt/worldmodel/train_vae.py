@@ -88,13 +88,14 @@ def vae_collapse_stats(model: VAE, frames: Any, batch_size: int = 256,
 
 
 def check_vae_collapse(model: VAE, frames: Any, lr: float | None = None,
-                       kl_threshold: float = 0.5, margin: float = 0.05) -> dict[str, float]:
+                       kl_threshold: float = 0.5, margin: float = 0.05,
+                       seed: int = 0) -> dict[str, float]:
     """Raise ``VAECollapseError`` if the VAE has collapsed on ``frames``; else return the stats.
 
     Collapsed = mean KL per image below ``kl_threshold`` nats AND the reconstruction error
-    of ``decode(mu)`` no better than ``(1 - margin)`` times the mean-image error.
+    (sampled ``z``) no better than ``(1 - margin)`` times the mean-image error.
     """
-    s = vae_collapse_stats(model, frames)
+    s = vae_collapse_stats(model, frames, seed=seed)
     if s["kl_per_image"] < kl_threshold and s["relative_error"] > 1.0 - margin:
         lr_txt = "unknown" if lr is None else f"{lr:g}"
         raise VAECollapseError(
@@ -153,10 +154,10 @@ def train_vae(frames_train: Any, frames_heldout: Any, budget: Budget, seed: int,
                   evaluate, schedule, progress)
     history.update(n_train=int(train.shape[0]), n_heldout=int(held.shape[0]))
     if not check_collapse:
-        history["collapse"] = vae_collapse_stats(model, held)
+        history["collapse"] = vae_collapse_stats(model, held, seed=seed)
         return model, history
     try:
-        history["collapse"] = check_vae_collapse(model, held, lr=budget.vae_lr)
+        history["collapse"] = check_vae_collapse(model, held, lr=budget.vae_lr, seed=seed)
     except VAECollapseError as err:
         err.history = history
         raise

@@ -1,0 +1,65 @@
+"""``vpopt evaluate``: score one viewpoint for one seed at one budget, with progress bars."""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import json
+
+from vpopt.config import field_help
+from vpopt.objective.budget import PRESETS, Budget, get_budget
+from vpopt.scene.config import SceneConfig
+from vpopt.scene.viewpoint import DEFAULT_RADIUS, Viewpoint
+
+
+def parse_overrides(items: list[str], cls: type) -> dict:
+    """``["generations=20", "vae_lr=1e-3"]`` -> typed values for ``cls``'s fields."""
+    types = {f.name: f.type for f in dataclasses.fields(cls)}
+    out = {}
+    for item in items:
+        key, sep, raw = item.partition("=")
+        if not sep:
+            raise ValueError(f"override {item!r} must look like key=value")
+        if key not in types:
+            raise ValueError(f"unknown {cls.__name__} field {key!r}; allowed: "
+                             f"{', '.join(sorted(types))}")
+        try:
+            out[key] = json.loads(raw)
+        except json.JSONDecodeError:
+            out[key] = raw  # a plain string; the dataclass check rejects it if it must not be
+    return out
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--theta", type=float, required=True, help="pan, degrees (periodic)")
+    parser.add_argument("--phi", type=float, required=True, help="tilt, degrees in (0, 90]")
+    parser.add_argument("--radius", type=float, default=DEFAULT_RADIUS, help="camera distance, m")
+    parser.add_argument("--seed", type=int, default=0, help="run seed (default %(default)s)")
+    parser.add_argument("--budget", default="quick", choices=sorted(PRESETS),
+                        help="budget preset (default %(default)s)")
+    budget_fields = "; ".join(f"{k}: {v}" for k, v in field_help(Budget).items() if k != "name")
+    parser.add_argument("--set", action="append", default=[], metavar="FIELD=VALUE",
+                        help=f"override a budget field (repeatable). Fields: {budget_fields}")
+    parser.add_argument("--visual-detail", default="simplified", choices=("stock", "simplified"))
+    parser.add_argument("--runs-dir", default="runs", help="run cache folder (default %(default)s)")
+    parser.add_argument("--json", action="store_true", help="print the whole RunResult as JSON")
+
+
+def run(args: argparse.Namespace) -> int:
+    from vpopt.objective.pipeline import evaluate
+
+    viewpoint = Viewpoint(args.theta, args.phi, args.radius)
+    budget = get_budget(args.budget, **parse_overrides(args.set, Budget))
+    scene = SceneConfig(visual_detail=args.visual_detail)
+    result = evaluate(viewpoint, args.seed, budget, args.runs_dir, scene, progress=not args.json)
+    if args.json:
+        print(result.to_json())
+        return 0
+    norm = "n/a" if result.normalised_score is None else f"{result.normalised_score:.3f}"
+    refs = result.references
+    print(f"{viewpoint.label()} seed={args.seed} budget={budget.name}: "
+          f"score {result.score:.3f} (normalised {norm}; blind {refs['blind']:.2f}, "
+          f"oracle {refs['oracle']:.2f}){' [cached]' if result.cached else ''}")
+    print(f"target-corner probe accuracy {result.probe['corner_accuracy']:.2f} "
+          f"(chance {result.probe['chance']:.2f}); run dir {result.run_dir}")
+    return 0

@@ -1,0 +1,101 @@
+"""``vpopt study STUDY.toml [flags]``: run, resume or join a viewpoint search.
+
+This module only maps flags onto :class:`~vpopt.search.config.StudyConfig`; the work is
+:func:`vpopt.search.study.run_study`. Flags override the study file. Importing it is
+cheap (no Optuna, no scikit-learn), so ``--help`` and bad study files answer at once.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from typing import Any
+
+from vpopt.objective.budget import PRESETS
+from vpopt.search.config import SAMPLER_NAMES, load_study
+
+EPILOG = """\
+Re-running the same command resumes the study until it holds --n-trials COMPLETE trials;
+nothing completed is recomputed. Several processes (on several machines) running the
+same file with the same --storage postgresql://user@host/db share one study. Results:
+reports/<study>/runs.csv, curves.csv, best.json; browse the trials with
+  optuna-dashboard sqlite:///reports/<study>/study.db
+"""
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.epilog = EPILOG
+    parser.formatter_class = argparse.RawDescriptionHelpFormatter
+    parser.add_argument("study_file", help="the study's TOML file (see studies/demo.toml)")
+    parser.add_argument("--n-trials", type=int, help="COMPLETE trials the study ends with")
+    parser.add_argument("--storage", help="Optuna storage URL, e.g. postgresql://user@host/db "
+                        "(default sqlite:///reports/<study>/study.db)")
+    parser.add_argument("--n-jobs", type=int, help="processes for one trial's seeds")
+    parser.add_argument("--budget", help=f"budget preset ({', '.join(PRESETS)}); replaces "
+                        "the file's [budget] table")
+    parser.add_argument("--confirm", type=int, metavar="N",
+                        help="confirm the N best viewpoints with more seeds (0: skip)")
+    parser.add_argument("--seeds", type=int, help="seeds (training runs) per trial")
+    parser.add_argument("--sampler", help=f"search strategy ({', '.join(SAMPLER_NAMES)})")
+    parser.add_argument("--name", help="study name (default: the file's name or stem)")
+    parser.add_argument("--no-progress", action="store_true", help="no progress bar")
+
+
+def overrides(args: argparse.Namespace) -> dict[str, Any]:
+    """The flags that were given, as ``load_study`` overrides."""
+    return {"n_trials": args.n_trials, "storage": args.storage, "n_jobs": args.n_jobs,
+            "budget": args.budget, "confirm": args.confirm, "seeds": args.seeds,
+            "sampler": args.sampler, "name": args.name}
+
+
+def _summary(result: Any) -> str:
+    lines = [f"study {result.name}: {result.n_complete}/{result.n_trials} complete trials "
+             f"in {result.storage}"]
+    if result.note:
+        lines.append(result.note)
+    report = result.report
+    if report:
+        rec = report["recommendation"]
+        vp = rec["viewpoint"]
+        lines.append(f"recommended viewpoint: theta={vp['theta']:.1f} phi={vp['phi']:.1f} "
+                     f"radius={vp['radius']:g} (posterior mean {rec['posterior_mean']:.3f} "
+                     f"+/- {rec['posterior_sd']:.3f})")
+        for cand in report["candidates"]:
+            lines.append("  " + _confirm_line(cand))
+    lines.append(f"tables: {result.runs_csv}, {result.curves_csv}")
+    if result.best_json:
+        lines.append(f"report: {result.best_json}")
+    return "\n".join(lines)
+
+
+def _confirm_line(cand: dict[str, Any]) -> str:
+    conf = cand.get("confirm")
+    vp = cand["viewpoint"]
+    head = f"{cand['label']}: theta={vp['theta']:.1f} phi={vp['phi']:.1f}"
+    if not conf:
+        return head
+    iv = conf["interval"]
+    text = (f"{head} mean {iv['estimate']:.3f} [{iv['low']:.3f}, {iv['high']:.3f}] "
+            f"over {len(conf['scores'])} seeds")
+    comp = conf.get("comparison") or {}
+    if "p_value" in comp:
+        diff = comp["difference"]
+        text += (f"; vs {comp['b']}: {diff['estimate']:+.3f} [{diff['low']:+.3f}, "
+                 f"{diff['high']:+.3f}], {comp['test']} p={comp['p_value']:.3g}")
+    elif comp:
+        text += f"; {comp.get('note') or comp.get('error')}"
+    return text
+
+
+def run(args: argparse.Namespace) -> int:
+    config = load_study(args.study_file, overrides(args))
+    from vpopt.search.study import run_study  # heavy imports only once the file is valid
+    from vpopt.search.trials import StudyError
+
+    try:
+        result = run_study(config, progress=not args.no_progress)
+    except StudyError as exc:
+        print(f"vpopt study: error: {exc}", file=sys.stderr)
+        return 1
+    print(_summary(result))
+    return 0

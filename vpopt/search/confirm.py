@@ -1,0 +1,205 @@
+"""The end of a study: the recommendation, its confirmation, and ``best.json``.
+
+1. Fit the sphere GP to every COMPLETE trial and name the viewpoint with the highest
+   posterior mean (over dense candidates and the evaluated points; evaluated points only
+   for the ``grid`` sampler), not the luckiest trial.
+2. Confirm: the ``confirm.n_candidates`` best by posterior mean (``min_separation``
+   apart) and the baseline paper viewpoint are each evaluated on the first
+   ``confirm.seeds`` seeds of the study's seed list. Runs already in the storage (the
+   search's own seeds, or an earlier confirm) are reused, new ones are stored as study
+   user attributes batch by batch, so an interrupted confirm resumes.
+3. Report each candidate with ``vpopt.stats.mean_interval`` and
+   ``vpopt.stats.compare`` against the baseline (same seeds, so ``paired`` is valid),
+   and write everything plus the study's provenance to ``reports/<study>/best.json``.
+"""
+
+from __future__ import annotations
+
+import datetime as dt
+import json
+import os
+import sys
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import optuna
+from optuna.trial import TrialState
+
+from vpopt import stats
+from vpopt.objective.result import package_versions
+from vpopt.scene.viewpoint import Viewpoint
+from vpopt.search.config import StudyConfig
+from vpopt.search.gp import Candidate, SphereGP, recommend
+from vpopt.search.runner import run_many
+from vpopt.search.space import PAN, RADIUS, TILT
+from vpopt.search.storage import worker_info
+from vpopt.search.tables import confirm_key, iter_runs
+
+
+def _vp_key(vp: dict[str, float]) -> str:
+    return f"{vp['theta']:.6f}:{vp['phi']:.6f}:{vp['radius']:.6f}"
+
+
+def _complete(study: optuna.Study, config: StudyConfig) -> tuple[np.ndarray, np.ndarray, list]:
+    trials = sorted(study.get_trials(deepcopy=False, states=(TrialState.COMPLETE,)),
+                    key=lambda t: t.number)
+    r0 = config.search.zone().radius[0]
+    points = np.array([[t.params[PAN], t.params[TILT], t.params.get(RADIUS, r0)]
+                       for t in trials]).reshape(-1, 3)
+    return points, np.array([t.value for t in trials], dtype=float), trials
+
+
+def _baseline(config: StudyConfig, points: np.ndarray, values: np.ndarray
+              ) -> tuple[str, Viewpoint, float | None] | None:
+    """The paper viewpoint to test against: ``(label, viewpoint, posterior mean)``."""
+    choice = config.confirm.baseline
+    if choice == "none":
+        return None
+    paper = config.search.paper_points()
+    if len(points) < 3:
+        label, vp = paper[0] if choice == "best-grid" else dict(paper)[choice]
+        return (label if choice == "best-grid" else choice), vp, None
+    model = SphereGP(config.search.zone(), random_state=config.sampler_seed())
+    model.fit(points, values)
+    query = np.array([[vp.theta, vp.phi, vp.radius] for _, vp in paper])
+    mean, _ = model.predict(query)
+    if choice == "best-grid":
+        i = int(np.argmax(mean))
+    else:
+        i = [label for label, _ in paper].index(choice)
+    return paper[i][0], paper[i][1], float(mean[i])
+
+
+def _known_runs(study: optuna.Study) -> dict[tuple[str, int], dict[str, Any]]:
+    known: dict[tuple[str, int], dict[str, Any]] = {}
+    for item in iter_runs(study):
+        rec = item["record"]
+        known.setdefault((_vp_key(rec["viewpoint"]), int(rec["seed"])), rec)
+    return known
+
+
+def confirm_runs(study: optuna.Study, config: StudyConfig, targets: list[tuple[str, Viewpoint]],
+                 seeds: list[int]) -> dict[str, list[float]]:
+    """Scores of each ``(label, viewpoint)`` on ``seeds``, running only what is missing."""
+    known = _known_runs(study)
+    todo = [(label, vp, s) for label, vp in targets for s in seeds
+            if (_vp_key(vp.to_dict()), s) not in known]
+    batch = max(1, config.n_jobs if config.n_jobs > 0 else os.cpu_count() or 1)
+    for start in range(0, len(todo), batch):
+        chunk = todo[start:start + batch]
+        records = run_many(config.objective, [(vp, s) for _, vp, s in chunk], config.budget,
+                           config.runs_dir, config.scene, config.n_jobs)
+        now = dt.datetime.now(dt.timezone.utc).isoformat()
+        for (label, vp, s), rec in zip(chunk, records, strict=True):
+            study.set_user_attr(confirm_key(vp.to_dict(), s), {
+                "candidate": label, "record": rec, "worker": worker_info(), "datetime": now})
+            known[(_vp_key(vp.to_dict()), s)] = rec
+    return {label: [float(known[(_vp_key(vp.to_dict()), s)]["score"]) for s in seeds]
+            for label, vp in targets}
+
+
+def _vp(config: StudyConfig, c: Candidate) -> Viewpoint:
+    return Viewpoint(c.theta, c.phi, c.radius)
+
+
+def _describe(config: StudyConfig, label: str, c: Candidate) -> dict[str, Any]:
+    vp = _vp(config, c)
+    return {"label": label, "viewpoint": vp.to_dict(),
+            "params": {PAN: c.theta, TILT: c.phi, RADIUS: c.radius},
+            "posterior_mean": c.posterior_mean, "posterior_sd": c.posterior_sd,
+            "nearest_trial": c.nearest_trial, "nearest_trial_distance_deg": c.nearest_distance}
+
+
+def _statistics(config: StudyConfig, scores: list[float], base: list[float] | None,
+                names: tuple[str, str], seeds: list[int], same: bool) -> dict[str, Any]:
+    cfg = config.confirm
+    out: dict[str, Any] = {"seeds": seeds, "scores": scores}
+    out["interval"] = stats.mean_interval(scores, confidence=cfg.confidence).to_dict()
+    if base is None:
+        out["comparison"] = None
+    elif same:
+        out["comparison"] = {"note": f"{names[0]} is the baseline viewpoint itself"}
+    else:
+        try:
+            out["comparison"] = stats.compare(
+                scores, base, test=cfg.test, alpha=cfg.alpha, names=names,
+                rng=np.random.default_rng(config.root_seed), seeds_a=seeds,
+                seeds_b=seeds).to_dict()
+        except ValueError as exc:  # e.g. zero spread: say so instead of failing the study
+            out["comparison"] = {"error": str(exc)}
+    return out
+
+
+def provenance(config: StudyConfig, study: optuna.Study, storage_url: str) -> dict[str, Any]:
+    states = [t.state for t in study.get_trials(deepcopy=False)]
+    return {
+        "study": config.name, "study_file": config.source_text,
+        "study_file_path": config.source_path, "storage": storage_url,
+        "config": config.to_dict(), "seeds": study.user_attrs.get("vpopt_seeds"),
+        "budget": config.budget.to_dict(), "sampler": config.sampler.name,
+        "n_trials_requested": config.n_trials,
+        "n_complete": states.count(TrialState.COMPLETE),
+        "n_failed": states.count(TrialState.FAIL), "versions": package_versions(),
+        "date": dt.datetime.now(dt.timezone.utc).isoformat(timespec="seconds"),
+        "worker": worker_info(), "argv": sys.argv,
+    }
+
+
+def finalize(study: optuna.Study, config: StudyConfig, storage_url: str,
+             seeds: list[int]) -> dict[str, Any]:
+    """Recommend, confirm and write ``best.json``; the report as a dict."""
+    points, values, trials = _complete(study, config)
+    if not len(values):
+        raise ValueError(f"study {config.name!r} has no complete trial to recommend from")
+    cfg = config.confirm
+    candidates = recommend(
+        config.search.zone(), points, values, config.sampler_seed(),
+        n_top=max(1, cfg.n_candidates), min_separation=cfg.min_separation,
+        evaluated_only=config.sampler.name == "grid",
+        trial_numbers=[t.number for t in trials])
+    labelled = [(f"candidate-{i + 1}", c) for i, c in enumerate(candidates)]
+    described = [_describe(config, label, c) for label, c in labelled]
+    base = _baseline(config, points, values)
+    report: dict[str, Any] = {"study": config.name, "recommendation": described[0],
+                              "candidates": described, "baseline": None}
+    if base is not None:
+        report["baseline"] = {"label": f"paper-{base[0]}", "paper_point": base[0],
+                              "viewpoint": base[1].to_dict(), "posterior_mean": base[2]}
+    if cfg.n_candidates > 0:
+        _confirm(study, config, seeds[:cfg.seeds], labelled, described, base, report)
+    best = max(trials, key=lambda t: t.value)
+    report["best_trial"] = {"number": best.number, "value": best.value,
+                            "viewpoint": best.user_attrs.get("viewpoint"),
+                            "note": "the luckiest trial, for reference; not the answer"}
+    report["provenance"] = provenance(config, study, storage_url)
+    write_json(config.report_dir / "best.json", report)
+    return report
+
+
+def _confirm(study: optuna.Study, config: StudyConfig, seeds: list[int],
+             labelled: list[tuple[str, Candidate]], described: list[dict[str, Any]],
+             base: tuple[str, Viewpoint, float | None] | None, report: dict[str, Any]) -> None:
+    targets = [(label, _vp(config, c)) for label, c in labelled]
+    if base is not None:
+        targets.append((f"paper-{base[0]}", base[1]))
+    scores = confirm_runs(study, config, targets, seeds)
+    base_scores = scores[f"paper-{base[0]}"] if base is not None else None
+    base_key = _vp_key(base[1].to_dict()) if base is not None else None
+    for (label, c), entry in zip(labelled, described, strict=True):
+        same = _vp_key(_vp(config, c).to_dict()) == base_key
+        names = (label, f"paper-{base[0]}" if base is not None else "")
+        entry["confirm"] = _statistics(config, scores[label], base_scores, names, seeds, same)
+    if base is not None:
+        report["baseline"]["confirm"] = {
+            "seeds": seeds, "scores": base_scores,
+            "interval": stats.mean_interval(base_scores,
+                                            confidence=config.confirm.confidence).to_dict()}
+
+
+def write_json(path: Path, data: dict[str, Any]) -> None:
+    """Write ``data`` as JSON via a temporary file and ``os.replace``."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
+    tmp.write_text(json.dumps(data, indent=2, sort_keys=False, default=str) + "\n")
+    os.replace(tmp, path)
