@@ -37,7 +37,7 @@ def test_vae_loss_decreases_and_model_passes_collapse_check(trained_vae, blobs):
     model, history, calls = trained_vae
     epochs = history["epochs"]
     assert len(epochs) == 3 and [c[:2] for c in calls] == [(1, 3), (2, 3), (3, 3)]
-    assert epochs[0]["lr"] == 3e-4
+    assert epochs[0]["lr"] == 1e-3  # the paper's rate (the Budget default)
     assert epochs[-1]["heldout_loss"] < 0.8 * epochs[0]["heldout_loss"]
     assert epochs[-1]["train_loss"] < epochs[0]["train_loss"]
     for key in ("train_recon", "train_kl", "heldout_recon", "heldout_kl", "seconds"):
@@ -45,16 +45,18 @@ def test_vae_loss_decreases_and_model_passes_collapse_check(trained_vae, blobs):
     assert history["n_train"] == 320 and history["best_epoch"] >= 1
     assert history["best_heldout_loss"] == min(e["heldout_loss"] for e in epochs)
     assert history["collapse"]["kl_per_image"] > 0.5  # checked inside train_vae, too
-    check_vae_collapse(model, blobs["heldout"]["frames"], lr=3e-4)
+    assert history["collapse"]["active_units"] >= 5
+    check_vae_collapse(model, blobs["heldout"]["frames"], lr=1e-3)
 
 
-def _dead_vae(output: float) -> VAE:
-    """Encoder emits mu = 0, sigma = 1 (KL = 0); decoder emits a constant image."""
+def _dead_vae(output: float, log_sigma: float = 0.0) -> VAE:
+    """Encoder emits a constant mu = 0 and sigma; decoder emits a constant image."""
     vae = VAE()
     with torch.no_grad():
         for head in (vae.fc_mu, vae.fc_log_sigma):
             head.weight.zero_()
             head.bias.zero_()
+        vae.fc_log_sigma.bias.fill_(log_sigma)
         last = vae.decoder[-2]
         last.weight.zero_()
         last.bias.fill_(math.log(output / (1.0 - output)))
@@ -66,9 +68,20 @@ def test_collapse_detector_flags_dead_decoder(blobs, output):
     frames = blobs["heldout"]["frames"]
     stats = vae_collapse_stats(_dead_vae(output), frames)
     assert stats["kl_per_image"] < 1e-6 and stats["relative_error"] > 0.95
+    assert stats["active_units"] == 0
     with pytest.raises(VAECollapseError, match=r"lr=0\.001") as info:
         check_vae_collapse(_dead_vae(output), frames, lr=1e-3)
     assert isinstance(info.value, ValueError) and info.value.stats["kl_per_image"] < 1e-6
+
+
+def test_collapse_detector_flags_constant_mu_with_shrunk_sigma(blobs):
+    frames = blobs["heldout"]["frames"]
+    dead = _dead_vae(0.5, log_sigma=-1.0)  # KL = 16 (e^-2 + 1) ~ 18 nats, mu constant
+    stats = vae_collapse_stats(dead, frames)
+    assert stats["kl_per_image"] > 10 and stats["active_units"] == 0
+    with pytest.raises(VAECollapseError, match="0 active latent dims"):
+        check_vae_collapse(dead, frames)
+    assert check_vae_collapse(dead, frames, min_active_units=0)["kl_per_image"] > 10
 
 
 def test_train_vae_raises_when_nothing_was_learned(blobs, tiny_budget):
@@ -77,6 +90,7 @@ def test_train_vae_raises_when_nothing_was_learned(blobs, tiny_budget):
     with pytest.raises(VAECollapseError, match="collapsed") as info:
         train_vae(frames[:4], frames[4:], budget, seed=0)
     assert info.value.history is not None and len(info.value.history["epochs"]) == 1
+    assert isinstance(info.value.model, VAE)
 
 
 def _state(model):
@@ -121,6 +135,8 @@ def test_sequence_windows_targets_and_mask():
     assert b["dones"][:, 1].tolist() == [0, 0, 0, 1] and b["mask"][:, 1].tolist() == [1, 1, 1, 0]
     assert b["dones"][:, 0].sum() == 0 and b["mask"][:, 0].sum() == 4
     np.testing.assert_array_equal(terminal_flags(2, 3), [[0, 0, 1], [0, 0, 1]])
+    strided = SequenceSet(z, a, r, seq_len=4, stride=4)
+    assert strided.windows[:, 1].unique().tolist() == [0, 4, 6]  # last start always kept
     with pytest.raises(ValueError, match="seq_len"):
         SequenceSet(z, a, r, seq_len=11)
     with pytest.raises(ValueError, match="share"):
@@ -164,15 +180,18 @@ class _Scripted(torch.nn.Module):
 def test_schedule_halves_lr_stops_early_and_restores_best():
     model = _Scripted([5.0, 4.0, 4.5, 4.2, 4.1, 4.0, 9.0, 9.0, 9.0])
     hist = fit("test", model, model.train_epoch, model.evaluate,
-               Schedule(lr=1.0, max_epochs=9, batch=1, lr_patience=1, stop_patience=4))
+               Schedule(lr=1.0, max_epochs=9, batch=1, lr_patience=2, stop_patience=4))
     lrs = [e["lr"] for e in hist["epochs"]]
-    assert lrs == [1.0, 1.0, 1.0, 1.0, 0.5, 0.5]  # 2 bad epochs (> patience 1) -> halve
+    assert lrs == [1.0, 1.0, 1.0, 1.0, 0.5, 0.5]  # halved after bad epochs 3 and 4
+    assert [e["improved"] for e in hist["epochs"]] == [True, True] + [False] * 4
     assert hist["stop_reason"] == "early_stop" and hist["best_epoch"] == 2
     assert float(model.w.detach()) == 2.0  # weights of epoch 2 restored
     model = _Scripted([1.0, float("nan")])
     with pytest.raises(FloatingPointError, match="diverged at epoch 2"):
         fit("test", model, model.train_epoch, model.evaluate,
             Schedule(lr=1.0, max_epochs=2, batch=1, lr_patience=1, stop_patience=4))
+    with pytest.raises(ValueError, match="lr_patience"):
+        Schedule(lr=1.0, max_epochs=2, batch=1, lr_patience=0, stop_patience=4)
 
 
 def test_pipeline_latents_to_population_rollout(trained_vae, blobs, tiny_budget):

@@ -25,10 +25,13 @@ class Budget:
     rollouts: int = doc("random-policy rollouts collected for VAE/MDN-RNN data (50 frames each)")
     heldout_fraction: float = doc("fraction of rollouts held out for early stopping", default=0.15)
     vae_epochs: int = doc("maximum VAE epochs (paper Table II: 200)", default=200)
-    vae_lr: float = doc(
-        "VAE Adam learning rate; paper 1e-3 collapsed the decoder here, see docs", default=3e-4
+    vae_lr: float = doc("VAE Adam learning rate (paper: 1e-3)", default=1e-3)
+    vae_kl_tolerance: float = doc(
+        "free nats per latent dim in the VAE's KL term (World Models' kl_tolerance, 0.5); "
+        "0 is the plain ELBO, which collapsed to the mean image here",
+        default=0.5,
     )
-    vae_batch: int = doc("VAE minibatch size", default=64)
+    vae_batch: int = doc("VAE minibatch size", default=32)
     mdrnn_epochs: int = doc("maximum MDN-RNN epochs (paper Table II: 60)", default=60)
     mdrnn_lr: float = doc("MDN-RNN Adam learning rate (paper: 1e-3)", default=1e-3)
     mdrnn_batch: int = doc("MDN-RNN minibatch of 32-step sequences", default=16)
@@ -64,6 +67,10 @@ class Budget:
             )
         if self.rollouts < 8:
             raise ValueError(f"budget.rollouts must be >= 8 (two per corner), got {self.rollouts}")
+        if not 0.0 <= self.vae_kl_tolerance <= 10.0:
+            raise ValueError(
+                f"budget.vae_kl_tolerance must be in [0, 10], got {self.vae_kl_tolerance!r}"
+            )
         for key in ("vae_lr", "mdrnn_lr", "sigma0"):
             if not getattr(self, key) > 0:
                 raise ValueError(f"budget.{key} must be > 0, got {getattr(self, key)!r}")
@@ -84,7 +91,7 @@ class Budget:
 PRESETS: dict[str, Budget] = {
     "paper": Budget(name="paper", rollouts=2000, vae_epochs=200, mdrnn_epochs=60,
                     generations=10_000, popsize=24, checkpoint_every=100),
-    "quick": Budget(name="quick", rollouts=100, vae_epochs=4, mdrnn_epochs=10,
+    "quick": Budget(name="quick", rollouts=100, vae_epochs=4, vae_batch=16, mdrnn_epochs=10,
                     lr_patience=2, stop_patience=4, generations=40, popsize=8,
                     checkpoint_every=10),
     "smoke": Budget(name="smoke", rollouts=8, vae_epochs=1, mdrnn_epochs=1, vae_batch=32,

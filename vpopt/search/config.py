@@ -63,6 +63,9 @@ class SamplerConfig:
         "sphere-gp: ei (expected improvement over the best posterior mean) or ucb",
         default="ei")
     ucb_beta: float = doc("sphere-gp: exploration weight of ucb (mean + beta * sd)", default=2.0)
+    explore_every: int = doc(
+        "sphere-gp: every k-th trial goes where the model is least certain (0: never)",
+        default=4)
 
     def __post_init__(self) -> None:
         _require(self.name in SAMPLER_NAMES,
@@ -74,6 +77,8 @@ class SamplerConfig:
         _require(self.acquisition in ("ei", "ucb"),
                  f"sampler.acquisition must be 'ei' or 'ucb', got {self.acquisition!r}")
         _require(self.ucb_beta >= 0, f"sampler.ucb_beta must be >= 0, got {self.ucb_beta!r}")
+        _require(self.explore_every >= 0,
+                 f"sampler.explore_every must be >= 0, got {self.explore_every!r}")
 
 
 @dataclass(frozen=True)

@@ -31,8 +31,8 @@ def _kernel() -> object:
     # Length scale is a chord: 0.05 is ~3 degrees of arc, 2 spans the sphere. Noise is in
     # units of the standardised trial values, so 1.0 would mean "all noise".
     return (ConstantKernel(1.0, (1e-2, 1e2))
-            * Matern(length_scale=0.5, length_scale_bounds=(0.05, 4.0), nu=2.5)
-            + WhiteKernel(noise_level=0.1, noise_level_bounds=(1e-5, 1.5)))
+            * Matern(length_scale=0.5, length_scale_bounds=(0.05, 1.0), nu=2.5)
+            + WhiteKernel(noise_level=0.1, noise_level_bounds=(1e-4, 0.5)))
 
 
 class SphereGP:

@@ -19,6 +19,11 @@ One proposal:
    ``n_candidates`` Sobol points of the zone plus Gaussian perturbations of the three
    best points by posterior mean; the winner is refined by a second, tighter round of
    perturbations.
+3. Every ``explore_every``-th trial (by number) instead goes to the candidate with the
+   largest posterior sd. A GP fitted to a broad hill is confident about everything it
+   has not seen, so without these points EI never finds a narrow optimum elsewhere
+   (measured in ``benchmarks/bench_search.py``); they also sharpen the model the
+   recommendation is read from.
 """
 
 from __future__ import annotations
@@ -48,6 +53,7 @@ class SphereGPSampler(BaseSampler):
         n_candidates: Sobol candidates per proposal (a power of two is best).
         acquisition: ``"ei"`` or ``"ucb"``.
         ucb_beta: exploration weight of ``"ucb"``.
+        explore_every: every k-th trial maximises the posterior sd (0: never).
 
     RNG ownership and call order (as in ``optuna/samplers/_base.py``): per trial Optuna
     calls :meth:`before_trial`, then :meth:`infer_relative_search_space` and, lazily at
@@ -69,7 +75,7 @@ class SphereGPSampler(BaseSampler):
 
     def __init__(self, *, seed: int | None = None, n_startup_trials: int = 8,
                  n_candidates: int = 1024, acquisition: str = "ei",
-                 ucb_beta: float = 2.0) -> None:
+                 ucb_beta: float = 2.0, explore_every: int = 4) -> None:
         if acquisition not in ACQUISITIONS:
             raise ValueError(f"acquisition must be one of {ACQUISITIONS}, got {acquisition!r}")
         self._seed = int(np.random.SeedSequence(seed).generate_state(1)[0])
@@ -77,6 +83,7 @@ class SphereGPSampler(BaseSampler):
         self._n_candidates = int(n_candidates)
         self._acquisition = acquisition
         self._beta = float(ucb_beta)
+        self._explore_every = int(explore_every)
         self._independent = RandomSampler(seed=self._seed)
         self._space = IntersectionSearchSpace()
 
@@ -134,14 +141,19 @@ class SphereGPSampler(BaseSampler):
             zone.qmc(self._n_candidates, int(rng.integers(2**31))),
             *[zone.perturb(x[order[:3]], s, 32, rng) for s in (2.0, 6.0, 15.0)],
         ])
-        first = cands[int(np.argmax(self._score(model, cands, best)))]
+        k = self._explore_every
+        kind = "sd" if k > 0 and number % k == k - 1 else self._acquisition
+        first = cands[int(np.argmax(self._score(model, cands, best, kind)))]
         local = np.vstack([first[None, :], zone.perturb(first, 1.0, 64, rng),
                            zone.perturb(first, 3.0, 64, rng)])
-        return local[int(np.argmax(self._score(model, local, best)))]
+        return local[int(np.argmax(self._score(model, local, best, kind)))]
 
-    def _score(self, model: SphereGP, cands: np.ndarray, best: float) -> np.ndarray:
+    def _score(self, model: SphereGP, cands: np.ndarray, best: float, kind: str
+               ) -> np.ndarray:
         mean, sd = model.predict(cands)
-        if self._acquisition == "ucb":
+        if kind == "sd":
+            return sd
+        if kind == "ucb":
             return mean + self._beta * sd
         z = (mean - best) / sd
         return (mean - best) * norm.cdf(z) + sd * norm.pdf(z)

@@ -14,13 +14,17 @@ Caching mimics the real objective: a finished run is written to
 every real computation appends a line to ``runs_dir/synthetic/calls.log`` (and
 ``started.log`` when it starts), so a test can prove nothing completed was recomputed.
 
-Landscapes (``LANDSCAPES``; the expected score is an increasing affine function of
+Noise: a run's asymptotic reward is the landscape's value plus a per-seed offset shared
+by every viewpoint (``SHARED_SD``: the seed's luck, which a paired comparison removes),
+plus a viewpoint-by-seed term (``RUN_SD``); the logged rewards add ``CURVE_SD``.
+
+Landscapes (``LANDSCAPES``; the expected score is an increasing function of
 :meth:`Landscape.expected`, so argmax and regret are those of ``expected``):
 
-- ``wrapped_peak``: optimum at pan 350, tilt 60, width 25 degrees, so the basin straddles
-  the pan wrap at 0/360; a lower second hill at pan 150, tilt 30.
+- ``wrapped_peak``: optimum at pan 355, tilt 62 (width 20 degrees), so its basin
+  straddles the pan wrap at 0/360; a lower second hill at pan 150, tilt 30.
 - ``narrow_peak``: a narrow optimum (width 9 degrees) at pan 210, tilt 70 beside a broad,
-  lower hill around pan 60, tilt 25 that the paper's grid sees.
+  lower hill around pan 60, tilt 25, which is what the paper's grid sees.
 """
 
 from __future__ import annotations
@@ -42,9 +46,9 @@ from vpopt.objective.result import RunResult, package_versions, top_quartile_mea
 from vpopt.scene.config import SceneConfig
 from vpopt.scene.viewpoint import Viewpoint
 
-#: Score scale of the paper's Table III: about -3 (good) to -4 (bad), worse early on.
-BASE, HEIGHT, START = -5.0, 2.5, -7.0
-SEED_SD, CURVE_SD = 0.25, 0.3
+#: Score scale of the paper's Table III: about -3 (good) to -5 (bad), worse early on.
+BASE, HEIGHT, START = -5.0, 2.0, -7.0
+SHARED_SD, RUN_SD, CURVE_SD = 0.2, 0.35, 0.2
 
 
 @dataclass(frozen=True)
@@ -75,7 +79,8 @@ class Landscape:
         """One run's score and curve: deterministic in ``(name, theta, phi, seed)``."""
         rng = np.random.default_rng(_entropy(self.name, theta, phi, seed))
         seed_rng = np.random.default_rng([zlib.crc32(self.name.encode()), int(seed)])
-        asymptote = float(self.expected(theta, phi)) + seed_rng.normal(0.0, SEED_SD)
+        asymptote = (float(self.expected(theta, phi)) + seed_rng.normal(0.0, SHARED_SD)
+                     + rng.normal(0.0, RUN_SD))
         n = max(1, min(int(n_logged), 2000))
         progress = 1.0 - np.exp(-4.0 * np.arange(1, n + 1) / n)
         rewards = START + (asymptote - START) * progress + rng.normal(0.0, CURVE_SD, n)
@@ -85,7 +90,7 @@ class Landscape:
 
 
 LANDSCAPES: dict[str, Landscape] = {
-    "wrapped_peak": Landscape("wrapped_peak", ((350.0, 60.0, 25.0, 1.0),
+    "wrapped_peak": Landscape("wrapped_peak", ((355.0, 62.0, 20.0, 1.0),
                                                (150.0, 30.0, 35.0, 0.5))),
     "narrow_peak": Landscape("narrow_peak", ((210.0, 70.0, 9.0, 1.0),
                                              (60.0, 25.0, 50.0, 0.55))),
@@ -145,7 +150,7 @@ def _evaluate(name: str, viewpoint: Viewpoint, seed: int, budget: Budget, runs_d
 
 def wrapped_peak(viewpoint: Viewpoint, seed: int, budget: Budget, runs_dir: Path,
                  scene: SceneConfig | None = None) -> RunResult:
-    """Optimum at pan 350, tilt 60: its basin crosses the pan wrap at 0/360."""
+    """Optimum at pan 355, tilt 62: its basin crosses the pan wrap at 0/360."""
     return _evaluate("wrapped_peak", viewpoint, seed, budget, runs_dir, scene)
 
 

@@ -3,9 +3,9 @@
 - ``iqm``: rliable's interquartile mean, ``scipy.stats.trim_mean(x, 0.25)`` (the mean of
   the middle 50%; at n = 4 it is the mean of the middle two, i.e. the median).
 - ``hedges_g``: the standardised mean difference ``(mean(a) - mean(b)) / s_pooled``
-  times the exact small-sample correction ``J(df)``, with a confidence interval by
-  inverting the noncentral t distribution (exact under normality, unlike the usual
-  normal approximation, which is too narrow at n = 4).
+  times the exact small-sample correction ``J(df)`` (an unbiased estimate of the
+  population difference delta), with a confidence interval for delta by inverting the
+  noncentral t distribution (exact under normality, and asymmetric as it should be).
 - ``prob_improvement``: rliable's P(A > B), the mean over all pairs (a_i, b_j) of
   ``1[a > b] + 0.5 * 1[a == b]``.
 - ``cliffs_delta``: P(a > b) - P(a < b) over all pairs, = ``2 * prob_improvement - 1``.
@@ -68,11 +68,12 @@ def _ncp_for(t_obs: float, df: int, target: float) -> float:
 
 
 def hedges_g_interval(a, b, confidence: float = 0.95) -> tuple[float, float, float]:
-    """``(g, low, high)``: Hedges' g with a noncentral-t confidence interval.
+    """``(g, low, high)``: Hedges' g and a confidence interval for the population delta.
 
     The observed ``t = d * sqrt(na nb / (na + nb))`` is noncentral t with ``df = na+nb-2``
-    and noncentrality ``delta * sqrt(na nb / (na + nb))``; the interval for ``delta`` is
-    found by inverting that distribution and is scaled by ``J(df)`` like ``g`` itself.
+    and noncentrality ``delta * sqrt(na nb / (na + nb))``; ``[low, high]`` inverts that
+    distribution, so it covers delta with probability ``confidence`` under normality.
+    (The bounds are not multiplied by J: that would target ``J * delta``, not delta.)
     """
     confidence = check_probability(confidence, "confidence")
     d, na, nb = _standardised(a, b)
@@ -82,8 +83,7 @@ def hedges_g_interval(a, b, confidence: float = 0.95) -> tuple[float, float, flo
     tail = (1 - confidence) / 2
     low = _ncp_for(t_obs, df, 1 - tail) / scale
     high = _ncp_for(t_obs, df, tail) / scale
-    j = hedges_correction(df)
-    return float(j * d), float(j * low), float(j * high)
+    return float(hedges_correction(df) * d), float(low), float(high)
 
 
 def _pair_signs(a, b) -> np.ndarray:

@@ -50,17 +50,19 @@ def check_frame(frame, columns: tuple[str, ...], what: str) -> pd.DataFrame:
         raise ValueError(f"{what} is empty: no runs to analyse")
     out = frame.copy()
     for col in columns:
-        if col == "seed":
-            bad = out[col].isna()
+        if col == "seed":  # seeds may be labels ("s0"), but not missing
+            bad = out[col].isna().to_numpy()
         else:
             num = pd.to_numeric(out[col], errors="coerce")
             bad = ~np.isfinite(num.to_numpy(dtype=float))
             out[col] = num
         if bad.any():
-            rows = out.index[bad.to_numpy()][:5].tolist()
+            rows = out.index[bad][:5].tolist()
             raise ValueError(f"{what}: column {col!r} has {int(bad.sum())} NaN/non-numeric/"
                              f"infinite value(s), first at rows {rows}")
     out["key"] = [viewpoint_key(t, p) for t, p in zip(out["theta"], out["phi"], strict=True)]
+    # theta as in the key ([0, 360)), so -90 and 270 sort and print as one viewpoint
+    out["theta"] = (out["theta"] % 360.0).where(lambda t: t < 360.0, 0.0) + 0.0
     return out
 
 
@@ -197,6 +199,8 @@ def many_to_one(runs: pd.DataFrame, baseline: tuple[float, float], alpha: float 
     samples = [groups[k]["score"].to_numpy(dtype=float) for k in others]
     control = groups[base]["score"].to_numpy(dtype=float)
     res = stats.dunnett(*samples, control=control, rng=as_generator(rng))
+    if not (np.all(np.isfinite(res.statistic)) and np.all(np.isfinite(res.pvalue))):
+        raise ValueError("Dunnett's test is undefined: the viewpoints' pooled spread is zero")
     ci = res.confidence_interval(confidence_level=1 - alpha)
     rows = []
     for i, (key, x) in enumerate(zip(others, samples, strict=True)):

@@ -5,7 +5,8 @@ aggregates. Methods:
 
 - ``"t"`` (means) and ``"welch"`` (differences): Student t and Welch-Satterthwaite
   intervals. The defaults: their coverage on Gaussian data was measured within
-  ``COVERAGE_TOLERANCE`` of nominal down to n = 2 (``benchmarks/stats_calibration.py``).
+  ``COVERAGE_TOLERANCE`` of nominal from n = 2 (t) and n = 4 (Welch) up
+  (``benchmarks/stats_calibration.py``).
 - ``"bca"`` and ``"percentile"``: bootstrap intervals from ``scipy.stats.bootstrap``. They
   under-cover at the sample sizes vpopt can afford (about 80% for a nominal 95% at n = 4,
   reaching 92.5% only at n = 32 for a mean and n = 16 per group for a difference);
@@ -47,13 +48,15 @@ COVERAGE_TOLERANCE = 0.025
 #: Smallest n (runs per viewpoint; per group for differences) at which each method's
 #: coverage of a nominal 95% interval was measured within COVERAGE_TOLERANCE on Gaussian
 #: data, at every measured n from there up (n = 2, 4, 8, 16, 32), by
-#: ``python benchmarks/stats_calibration.py`` (table in docs/statistics.md). The t-family
-#: is exact under normality. ``paired-t`` is the one-sample t-interval of the per-seed
-#: differences, so the ``t`` row applies to it; ``dunnett`` is verified through its
-#: family-wise error under the global null (1 - simultaneous coverage).
+#: ``python benchmarks/stats_calibration.py`` (table in docs/statistics.md). The t
+#: interval is exact under normality; Welch over-covers at n = 2 (97.5%, the
+#: Satterthwaite df is conservative there), so it is verified from n = 4. ``paired-t`` is
+#: the one-sample t-interval of the per-seed differences, so the ``t`` row applies to it;
+#: ``dunnett`` is verified through its family-wise error under the global null
+#: (1 - simultaneous coverage), measured at n = 2, 4, 8.
 VERIFIED_MIN_N: dict[str, dict[str, int]] = {
     "mean": {"t": 2, "bca": 32, "percentile": 32},
-    "difference": {"welch": 2, "paired-t": 2, "bca": 16, "percentile": 16, "dunnett": 2},
+    "difference": {"welch": 4, "paired-t": 2, "bca": 16, "percentile": 16, "dunnett": 2},
 }
 
 BCA_FALLBACK_WARNING = "bca degenerate, fell back to percentile"

@@ -114,7 +114,9 @@ def seeds_needed(difference: float, sd: float, alpha: float = 0.05, power: float
     """Seeds per viewpoint for a two-sided test to detect ``difference`` with ``power``.
 
     The smallest n (>= 2) whose power is at least ``power``; Cohen's (1988) table gives
-    64 per group for a standardised difference of 0.5 at alpha 0.05 and power 0.8.
+    64 per group for a standardised difference of 0.5 at alpha 0.05 and power 0.8. An
+    answer of 2 or 3 is the pooled-t arithmetic; Welch's interval is verified from n = 4
+    (``VERIFIED_MIN_N``), so plan for at least 4 seeds regardless.
     ``paired=True`` plans a paired design (``sd`` is then the spread of the differences).
     """
     effect = _positive(abs(float(difference)), "difference") / _positive(sd, "sd")

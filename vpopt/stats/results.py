@@ -4,8 +4,13 @@ Both are plain dataclasses of floats, ints, bools and strings so that ``to_dict`
 JSON-ready and ``from_dict(to_dict(r)) == r``. For tables, ``to_frame(results)`` flattens
 a list of results into one row each (a ``Comparison``'s nested ``difference`` interval
 becomes ``difference_*`` columns) and ``from_frame(frame, cls)`` rebuilds them. In a CSV,
-``None`` becomes an empty cell; read it back with
-``pd.read_csv(path, float_precision="round_trip")`` so floats come back bit-identical.
+``None`` becomes an empty cell and reads back as NaN, which ``from_frame`` turns into
+``None`` again; pandas >= 3 parses floats round-trip exactly by default (with pandas 2 pass
+``float_precision="round_trip"`` to ``read_csv``).
+
+One non-finite value can occur: ``min_detectable_difference = inf`` for a rank or
+permutation test that cannot reach ``p < alpha`` at its sample sizes. Python's ``json``
+writes and reads it as ``Infinity``; strict JSON consumers need ``allow_nan`` handling.
 """
 
 from __future__ import annotations
@@ -79,8 +84,9 @@ class Comparison:
     """Viewpoint ``a`` against viewpoint ``b``: a test, effect sizes and power.
 
     ``difference`` is the interval for ``mean(a) - mean(b)`` at confidence ``1 - alpha``.
-    ``hedges_g`` (with ``hedges_g_low``/``hedges_g_high``), ``prob_improvement``
-    (P(a > b), ties count half) and ``cliffs_delta`` are independent-sample effect sizes.
+    ``hedges_g`` (``hedges_g_low``/``hedges_g_high``: the ``1 - alpha`` interval for the
+    population standardised difference), ``prob_improvement`` (P(a > b), ties count
+    half) and ``cliffs_delta`` are independent-sample effect sizes, also for paired tests.
     ``power`` is the test's power at the observed effect, ``min_detectable_difference``
     the smallest true difference it detects with probability ``power_target`` at these
     sample sizes and spread, and ``underpowered`` is ``power < power_target``.

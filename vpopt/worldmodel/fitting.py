@@ -1,11 +1,18 @@
 """The paper's training schedule, shared by the VAE and the MDN-RNN.
 
-Adam at a start learning rate; the held-out loss is evaluated after every epoch; the
-learning rate is halved by ``ReduceLROnPlateau(factor=0.5, patience=lr_patience,
-threshold=0)`` (torch halves on the ``lr_patience + 1``-th epoch in a row without a new
-best); training stops after ``stop_patience`` epochs in a row without a new best or at
-``max_epochs``; the weights of the best held-out epoch are restored at the end.
-"Improved" means strictly below the best held-out loss so far, for both rules.
+Adam at a start learning rate; the held-out loss is evaluated after every epoch. Paper:
+"if the loss did not improve for five consecutive epochs, the learning rate was halved
+... if the loss did not improve for more than 30 epochs ... we stopped training". Here:
+
+- the learning rate is halved at the end of the ``lr_patience``-th epoch in a row without
+  a new best (and again after each further ``lr_patience``), by
+  ``ReduceLROnPlateau(factor=0.5, patience=lr_patience - 1, threshold=0)``: torch's
+  ``patience`` counts the bad epochs it tolerates, so it is one less than ours;
+- training stops at the end of the ``stop_patience``-th epoch in a row without a new best,
+  or after ``max_epochs``;
+- the weights of the best held-out epoch are restored at the end.
+
+"Improved" means strictly below the best held-out loss so far, for all three rules.
 """
 
 from __future__ import annotations
@@ -34,6 +41,14 @@ class Schedule:
     batch: int
     lr_patience: int
     stop_patience: int
+
+    def __post_init__(self) -> None:
+        for key in ("max_epochs", "batch", "lr_patience", "stop_patience"):
+            value = getattr(self, key)
+            if not isinstance(value, int) or value < 1:
+                raise ValueError(f"{key} must be a positive integer, got {value!r}")
+        if not self.lr > 0:
+            raise ValueError(f"learning rate must be > 0, got {self.lr!r}")
 
 
 def derive_seed(seed: int, stream: int) -> int:
@@ -76,7 +91,7 @@ def fit(
     """
     optimizer = torch.optim.Adam(model.parameters(), lr=schedule.lr)
     scheduler = torch.optim.lr_scheduler.ReduceLROnPlateau(
-        optimizer, mode="min", factor=0.5, patience=schedule.lr_patience, threshold=0.0)
+        optimizer, mode="min", factor=0.5, patience=schedule.lr_patience - 1, threshold=0.0)
     best, best_epoch, best_state, bad = math.inf, 0, None, 0
     epochs: list[dict[str, Any]] = []
     stop_reason, start = "max_epochs", time.perf_counter()

@@ -1,11 +1,11 @@
 """MDN-RNN training on encoded rollouts with the paper's schedule.
 
 Data: per rollout ``r`` and step ``t`` (``T`` = 50), the latent ``z_t`` of observation
-``o_t`` (the frame before action ``a_t``), ``a_t`` and reward ``r_t``. Training windows are
-every ``seq_len``-step slice (stride 1, as ctallec/world-models) of every rollout: inputs
-``(z_t, a_t)``, targets ``(z_{t+1}, r_t, done_t)`` with ``done_t = 1`` on a rollout's last
-step only. That last step has no ``z_{t+1}`` (no frame is recorded after the last action),
-so its GMM term is masked out; its reward and terminal terms are kept.
+``o_t`` (the frame before action ``a_t``), ``a_t`` and reward ``r_t``. Training windows
+are every ``seq_len``-step slice (stride 1 by default, as ctallec/world-models) of every
+rollout: inputs ``(z_t, a_t)``, targets ``(z_{t+1}, r_t, done_t)`` with ``done_t = 1`` on a
+rollout's last step only. That last step has no ``z_{t+1}`` (no frame is recorded after
+the last action), so its GMM term is masked out; its reward and terminal terms are kept.
 
 Latents: pass the VAE MEANS ``mu``. The controller is fed ``mu`` and the cell's ``h`` at
 rollout time, so training the LSTM on means makes its training inputs the inputs it
@@ -43,9 +43,14 @@ def _as_array(name: str, x: Any, ndim: int) -> np.ndarray:
 
 
 class SequenceSet:
-    """All ``seq_len``-step windows of a set of rollouts, batched time-major ``(S, B, D)``."""
+    """The ``seq_len``-step windows of a set of rollouts, batched time-major ``(S, B, D)``.
 
-    def __init__(self, latents: Any, actions: Any, rewards: Any, seq_len: int) -> None:
+    Windows start every ``stride`` steps (1: all ``T - seq_len + 1`` of them) and always at
+    ``T - seq_len``, so every rollout's last (terminal) step is in some window.
+    """
+
+    def __init__(self, latents: Any, actions: Any, rewards: Any, seq_len: int,
+                 stride: int = 1) -> None:
         z = _as_array("latents", latents, 3)
         a = _as_array("actions", actions, 3)
         r = _as_array("rewards", rewards, 2)
@@ -61,7 +66,11 @@ class SequenceSet:
         self.mask = torch.ones(n_roll, n_steps)
         self.mask[:, -1] = 0.0
         self.done = torch.from_numpy(terminal_flags(n_roll, n_steps))
-        starts = torch.arange(n_steps - seq_len + 1)
+        if stride < 1:
+            raise ValueError(f"window stride must be >= 1, got {stride}")
+        # every stride-th start, plus the last one so each rollout's terminal step is seen
+        starts = torch.unique(torch.cat([torch.arange(0, n_steps - seq_len + 1, stride),
+                                         torch.tensor([n_steps - seq_len])]))
         rolls = torch.arange(n_roll)
         self.windows = torch.cartesian_prod(rolls, starts)  # (N, 2): rollout, start
 
@@ -104,7 +113,7 @@ def train_mdrnn(
     latents_train: Any, actions_train: Any, rewards_train: Any,
     latents_heldout: Any, actions_heldout: Any, rewards_heldout: Any,
     budget: Budget, seed: int, progress: Progress | None = None, *,
-    hidden: int = 256, n_gaussians: int = 5, eval_batch: int = 256,
+    hidden: int = 256, n_gaussians: int = 5, eval_batch: int = 256, window_stride: int = 1,
 ) -> tuple[MDRNN, dict[str, Any]]:
     """Train an ``MDRNN`` on ``(R, T, L)`` latents, ``(R, T, A)`` actions, ``(R, T)`` rewards.
 
@@ -112,9 +121,11 @@ def train_mdrnn(
     ``seq_len``, ``lr_patience`` and ``stop_patience``; early-stopped on the held-out
     rollouts' windows. Returns the best-held-out model (eval mode) and the history of
     ``fitting.fit`` (metrics ``loss``, ``gmm``, ``mse``, ``bce``) plus ``n_train_windows``,
-    ``n_heldout_windows``.
+    ``n_heldout_windows``. ``window_stride`` > 1 thins the overlapping training windows
+    (epoch cost ~ 1 / stride; the held-out set keeps every window).
     """
-    train = SequenceSet(latents_train, actions_train, rewards_train, budget.seq_len)
+    train = SequenceSet(latents_train, actions_train, rewards_train, budget.seq_len,
+                        window_stride)
     held = SequenceSet(latents_heldout, actions_heldout, rewards_heldout, budget.seq_len)
     if (held.latent_dim, held.action_dim) != (train.latent_dim, train.action_dim):
         raise ValueError("held-out latents/actions differ in width from the training ones")

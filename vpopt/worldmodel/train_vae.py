@@ -6,9 +6,15 @@ from ``seed``: weight init (``seeded_init``), the per-epoch shuffle and the trai
 evaluation so held-out losses of different epochs are comparable). With
 ``torch.set_num_threads(1)`` the same data and seed give bit-identical weights.
 
-Collapse: measured on the reaching scene, Adam at the paper's lr 0.001 with the summed
-loss killed the decoder (all-white reconstructions, KL ~ 0) within two epochs, while
-3e-4 trained normally. ``check_vae_collapse`` catches that state after training.
+Collapse: measured on the reaching scene (100 rollouts, 4 epochs, plain ELBO), both lr 1e-3
+and 3e-4 at batch 64 left the VAE at the mean image (KL 0.03-0.5 nats, reconstruction error
+above the mean image's). World Models' KL tolerance (``budget.vae_kl_tolerance``, 0.5 free
+nats per latent dim, as in Ha & Schmidhuber's code) at the paper's lr 1e-3 and batch 16
+trained: after 3 epochs of 3,000 frames the reconstruction error was 53% of the
+mean image's and 32 latent dims were active (``docs/objective.md``). ``check_vae_collapse``
+catches the collapsed state after training: the
+reconstructions are no better than the mean image AND the latent carries nothing (KL ~ 0,
+or no latent dim whose mean varies across frames).
 """
 
 from __future__ import annotations
@@ -29,8 +35,9 @@ class VAECollapseError(ValueError):
     def __init__(self, message: str, stats: dict[str, float]) -> None:
         super().__init__(message)
         self.stats = stats
-        #: set by ``train_vae``: the training history, for the run's log
+        #: set by ``train_vae``: the training history and the (best) model, for the run's log
         self.history: dict[str, Any] | None = None
+        self.model: VAE | None = None
 
 
 def flat_frames(frames: Any, channels: int = 3, size: int = 64) -> np.ndarray:
@@ -52,16 +59,18 @@ def _mean_image(frames: np.ndarray, batch: int) -> torch.Tensor:
     return (total / frames.shape[0]).to(torch.float32)
 
 
-def vae_collapse_stats(model: VAE, frames: Any, batch_size: int = 256,
-                       seed: int = 0) -> dict[str, float]:
+def vae_collapse_stats(model: VAE, frames: Any, batch_size: int = 256, seed: int = 0,
+                       active_variance: float = 0.01) -> dict[str, float]:
     """Diagnostics on ``frames``, reproducible (``eps`` from a generator seeded by ``seed``).
 
     ``kl_per_image``: mean KL(q(z|x) || N(0, I)) in nats; ``recon_error``: mean per-image
     summed squared error of the reconstruction from a SAMPLED ``z`` (what the decoder is
     trained on: early in training a decoder can do well on ``z ~ q`` but badly at the
     atypical point ``z = mu``); ``mean_image_error``: the same error for predicting the
-    frames' mean image every time; ``relative_error``: their ratio; ``latent_std``: the
-    spread of ``mu`` across frames (mean over dims), ~0 when the encoder carries nothing.
+    frames' mean image every time; ``relative_error``: their ratio; ``active_units``: the
+    number of latent dims whose mean ``mu_l`` varies across frames with variance above
+    ``active_variance`` (Burda et al. 2016), 0 when the encoder carries nothing;
+    ``max_mu_variance``: the largest such variance.
     """
     x_all = flat_frames(frames, model.config["channels"], model.image_size)
     mean_img = _mean_image(x_all, batch_size)
@@ -81,36 +90,46 @@ def vae_collapse_stats(model: VAE, frames: Any, batch_size: int = 256,
     finally:
         model.train(was_training)
     m = meter.means()
-    spread = torch.cat(mus).std(0, unbiased=False).mean() if meter.count > 1 else torch.zeros(())
+    var = torch.cat(mus).var(0, unbiased=False)
     return {"kl_per_image": m["kl"], "recon_error": m["recon"], "mean_image_error": m["base"],
             "relative_error": m["recon"] / max(m["base"], 1e-12),
-            "latent_std": float(spread), "n_frames": float(meter.count)}
+            "active_units": float((var > active_variance).sum()),
+            "max_mu_variance": float(var.max()), "n_frames": float(meter.count)}
 
 
 def check_vae_collapse(model: VAE, frames: Any, lr: float | None = None,
                        kl_threshold: float = 0.5, margin: float = 0.05,
-                       seed: int = 0) -> dict[str, float]:
+                       min_active_units: int = 1, seed: int = 0) -> dict[str, float]:
     """Raise ``VAECollapseError`` if the VAE has collapsed on ``frames``; else return the stats.
 
-    Collapsed = mean KL per image below ``kl_threshold`` nats AND the reconstruction error
-    (sampled ``z``) no better than ``(1 - margin)`` times the mean-image error.
+    Collapsed = the reconstruction error (sampled ``z``) is no better than ``(1 - margin)``
+    times the mean-image error AND the latent carries nothing: the mean KL per image is
+    below ``kl_threshold`` nats, OR fewer than ``min_active_units`` latent dims are active.
+    The second test catches a dead model whose KL is not ~0 only because its ``sigma``
+    shrank while ``mu`` stayed constant (seen after one short epoch).
     """
     s = vae_collapse_stats(model, frames, seed=seed)
-    if s["kl_per_image"] < kl_threshold and s["relative_error"] > 1.0 - margin:
+    no_kl = s["kl_per_image"] < kl_threshold
+    no_units = s["active_units"] < min_active_units
+    if s["relative_error"] > 1.0 - margin and (no_kl or no_units):
         lr_txt = "unknown" if lr is None else f"{lr:g}"
         raise VAECollapseError(
             f"VAE collapsed (dead decoder): mean KL {s['kl_per_image']:.3g} nats/image "
-            f"(< {kl_threshold:g}) and reconstruction error {s['recon_error']:.4g} is "
+            f"(threshold {kl_threshold:g}), {int(s['active_units'])} active latent dims "
+            f"(need {min_active_units}), and reconstruction error {s['recon_error']:.4g} is "
             f"{s['relative_error']:.1%} of the mean-image error {s['mean_image_error']:.4g} "
             f"(not {margin:.0%} better) on {int(s['n_frames'])} frames; lr={lr_txt}. "
             "The reconstructions ignore the latent, so a controller trained on it would "
-            "see nothing; lower budget.vae_lr (3e-4 trained normally where 1e-3 collapsed).",
+            "see nothing. Keep budget.vae_kl_tolerance at 0.5 (0 collapsed here), use a "
+            "smaller vae_batch for more steps, or train more epochs (a VAE starts out in "
+            "this state); smoke runs pass check_collapse=False.",
             s)
     return s
 
 
 def _vae_epoch(model: VAE, frames: np.ndarray, batch: int, gen: torch.Generator,
-               optimizer: torch.optim.Optimizer | None) -> dict[str, float]:
+               optimizer: torch.optim.Optimizer | None,
+               kl_tolerance: float = 0.0) -> dict[str, float]:
     """One pass over ``frames``: shuffled and trained if ``optimizer``, else evaluated."""
     n = frames.shape[0]
     order = torch.randperm(n, generator=gen).numpy() if optimizer is not None else np.arange(n)
@@ -118,7 +137,7 @@ def _vae_epoch(model: VAE, frames: np.ndarray, batch: int, gen: torch.Generator,
     for i in range(0, n, batch):
         x = to_float_images(frames[order[i:i + batch]], frames.shape[1])
         recon, mu, log_sigma = model(x, generator=gen)
-        parts = vae_loss(recon, x, mu, log_sigma)
+        parts = vae_loss(recon, x, mu, log_sigma, kl_tolerance)
         if optimizer is not None:
             optimizer.zero_grad(set_to_none=True)
             parts["loss"].backward()
@@ -133,11 +152,13 @@ def train_vae(frames_train: Any, frames_heldout: Any, budget: Budget, seed: int,
     """Train a ``VAE`` on ``frames_train``, early-stopped on ``frames_heldout``.
 
     Frames: uint8 ``(..., 3, 64, 64)`` (e.g. ``(R, T, 3, 64, 64)``), split by rollout by the
-    caller. Uses ``budget.vae_lr``, ``vae_batch``, ``vae_epochs``, ``lr_patience`` and
-    ``stop_patience`` (see ``fitting``). Returns the best-held-out model (eval mode) and the
-    history of ``fitting.fit`` plus ``n_train``, ``n_heldout`` and ``collapse`` (the
+    caller. Uses ``budget.vae_lr``, ``vae_batch``, ``vae_epochs``, ``vae_kl_tolerance``,
+    ``lr_patience`` and ``stop_patience`` (see ``fitting``). Returns the best-held-out model
+    (eval mode) and the history of ``fitting.fit`` plus ``n_train``, ``n_heldout`` and ``collapse`` (the
     diagnostics on the held-out frames). Raises ``VAECollapseError`` if the model collapsed
-    (with ``check_collapse``); the error's ``stats`` and ``history`` carry the diagnostics.
+    (with ``check_collapse``); the error's ``stats``, ``history`` and ``model`` carry the
+    diagnostics. Short runs (e.g. the ``smoke`` preset's one epoch) are expected to trip it:
+    pass ``check_collapse=False`` there (the stats are still recorded).
     """
     train, held = flat_frames(frames_train), flat_frames(frames_heldout)
     schedule = Schedule(budget.vae_lr, budget.vae_epochs, budget.vae_batch,
@@ -145,12 +166,14 @@ def train_vae(frames_train: Any, frames_heldout: Any, budget: Budget, seed: int,
     with seeded_init(seed):
         model = VAE(latent_dim=latent_dim, channels=train.shape[1])
     train_gen = generator(seed, 1)
+    # the same (KL-tolerant) objective is trained and early-stopped on
+    tol = budget.vae_kl_tolerance
 
     def evaluate() -> dict[str, float]:
-        return _vae_epoch(model, held, eval_batch, generator(seed, 2), None)
+        return _vae_epoch(model, held, eval_batch, generator(seed, 2), None, tol)
 
     history = fit("VAE", model,
-                  lambda opt: _vae_epoch(model, train, schedule.batch, train_gen, opt),
+                  lambda opt: _vae_epoch(model, train, schedule.batch, train_gen, opt, tol),
                   evaluate, schedule, progress)
     history.update(n_train=int(train.shape[0]), n_heldout=int(held.shape[0]))
     if not check_collapse:
@@ -159,6 +182,6 @@ def train_vae(frames_train: Any, frames_heldout: Any, budget: Budget, seed: int,
     try:
         history["collapse"] = check_vae_collapse(model, held, lr=budget.vae_lr, seed=seed)
     except VAECollapseError as err:
-        err.history = history
+        err.history, err.model = history, model
         raise
     return model, history

@@ -76,17 +76,23 @@ class VAE(nn.Module):
 
 
 def vae_loss(
-    recon: torch.Tensor, x: torch.Tensor, mu: torch.Tensor, log_sigma: torch.Tensor
+    recon: torch.Tensor, x: torch.Tensor, mu: torch.Tensor, log_sigma: torch.Tensor,
+    kl_tolerance: float = 0.0,
 ) -> dict[str, torch.Tensor]:
-    """Negative ELBO, per image, averaged over the batch.
+    """Negative ELBO, per image, averaged over the batch, with World Models' KL tolerance.
 
     ``recon = mean_n sum_pixels (recon - x)^2`` (summed squared error per image);
-    ``kl = mean_n -1/2 sum_l (1 + 2 log_sigma - mu^2 - sigma^2)`` = KL(N(mu, sigma) || N(0, I));
-    ``loss = recon + kl``. Returns ``{"loss", "recon", "kl"}`` (scalars).
+    ``kl_n = -1/2 sum_l (1 + 2 log_sigma - mu^2 - sigma^2)`` = KL(N(mu, sigma) || N(0, I));
+    ``loss = mean_n [recon_n + max(kl_n, kl_tolerance * L)]``. ``kl_tolerance = 0`` is the
+    plain ELBO. Ha & Schmidhuber's own VAE used 0.5 ("free bits"): the first 0.5 nats per
+    latent dimension are not penalised, which keeps the encoder from collapsing onto the
+    mean image while the decoder is still learning. Returns ``{"loss", "recon", "kl"}``
+    (scalars; ``kl`` is the unclamped KL).
     """
     recon_err = (recon - x).pow(2).flatten(1).sum(1)
     kl = -0.5 * (1.0 + 2.0 * log_sigma - mu.pow(2) - (2.0 * log_sigma).exp()).sum(1)
-    return {"loss": (recon_err + kl).mean(), "recon": recon_err.mean(), "kl": kl.mean()}
+    kl_term = kl.clamp(min=kl_tolerance * mu.shape[1]) if kl_tolerance > 0 else kl
+    return {"loss": (recon_err + kl_term).mean(), "recon": recon_err.mean(), "kl": kl.mean()}
 
 
 def to_float_images(images: Any, channels: int = 3, size: int = 64) -> torch.Tensor:

@@ -1,0 +1,90 @@
+"""compare(): identical to scipy on the same data; effect sizes, power and paired seeds."""
+
+from __future__ import annotations
+
+import inspect
+import math
+
+import numpy as np
+import pytest
+from scipy import stats
+
+from vpopt.stats import compare, hedges_g_interval, min_detectable_difference, power_two_sample
+
+RNG = np.random.default_rng(42)
+A = -3.5 + 0.2 * RNG.standard_normal(8)
+B = -3.8 + 0.3 * RNG.standard_normal(8)
+
+
+def test_default_test_is_welch():
+    assert inspect.signature(compare).parameters["test"].default == "welch"
+
+
+def test_welch_identical_to_scipy():
+    c = compare(A, B)
+    ref = stats.ttest_ind(A, B, equal_var=False)
+    assert (c.statistic, c.p_value) == (ref.statistic, ref.pvalue)
+    ci = ref.confidence_interval(0.95)
+    assert (c.difference.low, c.difference.high) == pytest.approx((ci.low, ci.high), rel=1e-12)
+
+
+def test_mannwhitney_identical_to_scipy():
+    c = compare(A[:4], B[:5], "mannwhitney")
+    ref = stats.mannwhitneyu(A[:4], B[:5], alternative="two-sided")
+    assert (c.statistic, c.p_value) == (ref.statistic, ref.pvalue)
+
+
+@pytest.mark.parametrize("n", [4, 8])  # exact (70 splits) and Monte Carlo (12,870 > 9,999)
+def test_permutation_identical_to_scipy(n):
+    c = compare(A[:n], B[:n], "permutation", rng=5)
+
+    def stat(x, y, axis=-1):
+        return np.mean(x, axis=axis) - np.mean(y, axis=axis)
+
+    ref = stats.permutation_test((A[:n], B[:n]), stat, vectorized=True, n_resamples=9999,
+                                 rng=np.random.default_rng(5))
+    assert c.statistic == pytest.approx(ref.statistic, rel=1e-12)
+    assert c.p_value == ref.pvalue
+
+
+def test_paired_identical_to_scipy_and_aligned_by_seed():
+    c = compare(A, B, "paired")
+    ref = stats.ttest_rel(A, B)
+    assert (c.statistic, c.p_value) == (ref.statistic, ref.pvalue)
+    assert c.difference.method == "paired-t"
+    # the same runs listed in another order are matched by seed, not position
+    order = RNG.permutation(8)
+    shuffled = compare(A, B[order], "paired", seeds_a=list(range(8)), seeds_b=order.tolist())
+    assert (shuffled.statistic, shuffled.p_value) == (c.statistic, c.p_value)
+
+
+def test_effect_fields_and_names():
+    c = compare(A, B, names=("theta=0 phi=30", "theta=0 phi=45"))
+    assert (c.a, c.b, c.n_a, c.n_b, c.p_adjusted) == ("theta=0 phi=30", "theta=0 phi=45", 8, 8,
+                                                      None)
+    g, low, high = hedges_g_interval(A, B, 0.95)
+    assert (c.hedges_g, c.hedges_g_low, c.hedges_g_high) == (g, low, high)
+    assert c.cliffs_delta == pytest.approx(2 * c.prob_improvement - 1)
+
+
+def test_power_fields_are_consistent():
+    c = compare(A, B)
+    sd = math.sqrt((7 * A.var(ddof=1) + 7 * B.var(ddof=1)) / 14)
+    assert c.power == pytest.approx(power_two_sample(c.difference.estimate / sd, 8, 8))
+    assert c.min_detectable_difference == pytest.approx(min_detectable_difference(8, sd))
+    assert c.underpowered == (c.power < 0.8)
+
+
+def test_underpowered_flag():
+    rng = np.random.default_rng(0)
+    noisy = compare(rng.normal(0, 1, 4), rng.normal(0.1, 1, 4))
+    assert noisy.underpowered and noisy.power < 0.8
+    clear = compare([1.0, 1.1, 0.9, 1.05], [0.0, 0.1, -0.1, 0.05])
+    assert not clear.underpowered and clear.power > 0.8
+
+
+def test_rank_test_that_cannot_reject_reports_zero_power():
+    c = compare([1.0, 2.0, 3.0], [4.0, 5.0, 6.0], "mannwhitney")
+    assert c.p_value == pytest.approx(0.1)  # 2 / C(6, 3): the smallest attainable
+    assert c.power == 0.0 and c.underpowered and math.isinf(c.min_detectable_difference)
+    assert "cannot reach" in c.note
