@@ -91,7 +91,7 @@ class Budget:
 PRESETS: dict[str, Budget] = {
     "paper": Budget(name="paper", rollouts=2000, vae_epochs=200, mdrnn_epochs=60,
                     generations=10_000, popsize=24, checkpoint_every=100),
-    "quick": Budget(name="quick", rollouts=100, vae_epochs=4, vae_batch=16, mdrnn_epochs=10,
+    "quick": Budget(name="quick", rollouts=100, vae_epochs=4, vae_batch=16, mdrnn_epochs=5,
                     lr_patience=2, stop_patience=4, generations=40, popsize=8,
                     checkpoint_every=10),
     "smoke": Budget(name="smoke", rollouts=8, vae_epochs=1, mdrnn_epochs=1, vae_batch=32,

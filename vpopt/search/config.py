@@ -74,8 +74,8 @@ class SamplerConfig:
                  f"sampler.n_startup_trials must be >= 0, got {self.n_startup_trials!r}")
         _require(16 <= self.n_candidates <= 65536,
                  f"sampler.n_candidates must be in [16, 65536], got {self.n_candidates!r}")
-        _require(self.acquisition in ("ei", "ucb"),
-                 f"sampler.acquisition must be 'ei' or 'ucb', got {self.acquisition!r}")
+        _require(self.acquisition in ("ei", "ucb", "ts"),
+                 f"sampler.acquisition must be 'ei', 'ucb' or 'ts', got {self.acquisition!r}")
         _require(self.ucb_beta >= 0, f"sampler.ucb_beta must be >= 0, got {self.ucb_beta!r}")
         _require(self.explore_every >= 0,
                  f"sampler.explore_every must be >= 0, got {self.explore_every!r}")

@@ -17,8 +17,10 @@ from __future__ import annotations
 
 import warnings
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
+from scipy.optimize import minimize
 from sklearn.exceptions import ConvergenceWarning
 from sklearn.gaussian_process import GaussianProcessRegressor
 from sklearn.gaussian_process.kernels import ConstantKernel, Matern, WhiteKernel
@@ -31,8 +33,30 @@ def _kernel() -> object:
     # Length scale is a chord: 0.05 is ~3 degrees of arc, 2 spans the sphere. Noise is in
     # units of the standardised trial values, so 1.0 would mean "all noise".
     return (ConstantKernel(1.0, (1e-2, 1e2))
-            * Matern(length_scale=0.5, length_scale_bounds=(0.05, 1.0), nu=2.5)
-            + WhiteKernel(noise_level=0.1, noise_level_bounds=(1e-4, 0.5)))
+            * Matern(length_scale=0.5, length_scale_bounds=(0.05, 2.0), nu=2.5)
+            + WhiteKernel(noise_level=0.1, noise_level_bounds=(1e-4, 1.0)))
+
+
+#: Log-normal priors on the kernel's log-hyperparameters, in ``kernel.theta`` order
+#: (signal variance, length scale, noise variance): medians 1, 0.5 chord (~30 degrees)
+#: and 0.1. With ten noisy trials the plain likelihood is often maximised by a
+#: degenerate "all noise, no structure" fit (length scale at its lower bound, noise at
+#: its upper bound); the priors make the fit a MAP estimate that stays sensible there
+#: and that the data overrule as trials accumulate.
+_PRIOR_MEAN = np.log([1.0, 0.5, 0.1])
+_PRIOR_SD = np.array([1.0, 0.75, 1.5])
+
+
+def _map_optimizer(obj_func: Any, initial_theta: np.ndarray, bounds: np.ndarray
+                   ) -> tuple[np.ndarray, float]:
+    """sklearn's optimizer hook: L-BFGS-B on the negative log posterior, not likelihood."""
+    def objective(theta: np.ndarray) -> tuple[float, np.ndarray]:
+        nll, grad = obj_func(theta, eval_gradient=True)
+        z = (theta - _PRIOR_MEAN) / _PRIOR_SD
+        return nll + 0.5 * float(z @ z), grad + z / _PRIOR_SD
+
+    res = minimize(objective, initial_theta, jac=True, method="L-BFGS-B", bounds=bounds)
+    return res.x, float(res.fun)
 
 
 class SphereGP:
@@ -58,7 +82,7 @@ class SphereGP:
         self._mean = float(y.mean())
         self._scale = float(y.std()) or 1.0
         self._gp = GaussianProcessRegressor(
-            kernel=_kernel(), alpha=1e-8, normalize_y=False,
+            kernel=_kernel(), alpha=1e-8, normalize_y=False, optimizer=_map_optimizer,
             n_restarts_optimizer=self.n_restarts if len(y) > 2 else 0,
             random_state=self.random_state)
         # One BLAS thread: these matrices are tiny and threads cost 10x (measured).
@@ -94,6 +118,18 @@ class SphereGP:
             mean, sd = gp.predict(self.zone.features(points), return_std=True)
         latent_var = np.maximum(sd**2 - self.noise_variance, 1e-12)
         return self._mean + self._scale * mean, self._scale * np.sqrt(latent_var)
+
+    def sample(self, points: np.ndarray, rng: np.random.Generator) -> np.ndarray:
+        """One joint draw of the latent function at ``points`` (Thompson sampling)."""
+        gp = self._require()
+        with threadpool_limits(1):
+            mean, cov = gp.predict(self.zone.features(points), return_cov=True)
+        cov = cov - self.noise_variance * np.eye(len(cov))
+        # Eigen-decomposition rather than Cholesky: the latent covariance of nearby
+        # candidates is numerically singular.
+        vals, vecs = np.linalg.eigh(cov)
+        draw = vecs @ (np.sqrt(np.clip(vals, 0.0, None)) * rng.standard_normal(len(vals)))
+        return self._mean + self._scale * (mean + draw)
 
     @property
     def noise_variance(self) -> float:

@@ -41,7 +41,7 @@ from scipy.stats import norm
 from vpopt.search.gp import SphereGP
 from vpopt.search.space import PAN, RADIUS, TILT, Zone
 
-ACQUISITIONS = ("ei", "ucb")
+ACQUISITIONS = ("ei", "ucb", "ts")
 
 
 class SphereGPSampler(BaseSampler):
@@ -143,6 +143,8 @@ class SphereGPSampler(BaseSampler):
         ])
         k = self._explore_every
         kind = "sd" if k > 0 and number % k == k - 1 else self._acquisition
+        if kind == "ts":
+            return cands[int(np.argmax(model.sample(cands, rng)))]
         first = cands[int(np.argmax(self._score(model, cands, best, kind)))]
         local = np.vstack([first[None, :], zone.perturb(first, 1.0, 64, rng),
                            zone.perturb(first, 3.0, 64, rng)])

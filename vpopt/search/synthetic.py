@@ -21,9 +21,10 @@ plus a viewpoint-by-seed term (``RUN_SD``); the logged rewards add ``CURVE_SD``.
 Landscapes (``LANDSCAPES``; the expected score is an increasing function of
 :meth:`Landscape.expected`, so argmax and regret are those of ``expected``):
 
-- ``wrapped_peak``: optimum at pan 355, tilt 62 (width 20 degrees), so its basin
-  straddles the pan wrap at 0/360; a lower second hill at pan 150, tilt 30.
-- ``narrow_peak``: a narrow optimum (width 9 degrees) at pan 210, tilt 70 beside a broad,
+- ``wrapped_peak``: optimum at pan 350, tilt 38 (width 20 degrees), so its basin
+  straddles the pan wrap at 0/360; a lower second hill at pan 150, tilt 30. The nearest
+  paper viewpoints (a, d) are 10-12 degrees away.
+- ``narrow_peak``: a narrow optimum (width 9 degrees) at pan 210, tilt 45 beside a broad,
   lower hill around pan 60, tilt 25, which is what the paper's grid sees.
 """
 
@@ -90,9 +91,9 @@ class Landscape:
 
 
 LANDSCAPES: dict[str, Landscape] = {
-    "wrapped_peak": Landscape("wrapped_peak", ((355.0, 62.0, 20.0, 1.0),
+    "wrapped_peak": Landscape("wrapped_peak", ((350.0, 38.0, 20.0, 1.0),
                                                (150.0, 30.0, 35.0, 0.5))),
-    "narrow_peak": Landscape("narrow_peak", ((210.0, 70.0, 9.0, 1.0),
+    "narrow_peak": Landscape("narrow_peak", ((210.0, 45.0, 9.0, 1.0),
                                              (60.0, 25.0, 50.0, 0.55))),
 }
 
@@ -150,13 +151,13 @@ def _evaluate(name: str, viewpoint: Viewpoint, seed: int, budget: Budget, runs_d
 
 def wrapped_peak(viewpoint: Viewpoint, seed: int, budget: Budget, runs_dir: Path,
                  scene: SceneConfig | None = None) -> RunResult:
-    """Optimum at pan 355, tilt 62: its basin crosses the pan wrap at 0/360."""
+    """Optimum at pan 350, tilt 38: its basin crosses the pan wrap at 0/360."""
     return _evaluate("wrapped_peak", viewpoint, seed, budget, runs_dir, scene)
 
 
 def narrow_peak(viewpoint: Viewpoint, seed: int, budget: Budget, runs_dir: Path,
                 scene: SceneConfig | None = None) -> RunResult:
-    """Narrow optimum at pan 210, tilt 70, next to a broad decoy hill."""
+    """Narrow optimum at pan 210, tilt 45, next to a broad decoy hill."""
     return _evaluate("narrow_peak", viewpoint, seed, budget, runs_dir, scene)
 
 

@@ -154,11 +154,11 @@ def train_vae(frames_train: Any, frames_heldout: Any, budget: Budget, seed: int,
     Frames: uint8 ``(..., 3, 64, 64)`` (e.g. ``(R, T, 3, 64, 64)``), split by rollout by the
     caller. Uses ``budget.vae_lr``, ``vae_batch``, ``vae_epochs``, ``vae_kl_tolerance``,
     ``lr_patience`` and ``stop_patience`` (see ``fitting``). Returns the best-held-out model
-    (eval mode) and the history of ``fitting.fit`` plus ``n_train``, ``n_heldout`` and ``collapse`` (the
-    diagnostics on the held-out frames). Raises ``VAECollapseError`` if the model collapsed
-    (with ``check_collapse``); the error's ``stats``, ``history`` and ``model`` carry the
-    diagnostics. Short runs (e.g. the ``smoke`` preset's one epoch) are expected to trip it:
-    pass ``check_collapse=False`` there (the stats are still recorded).
+    (eval mode) and the history of ``fitting.fit`` plus ``n_train``, ``n_heldout`` and
+    ``collapse`` (the diagnostics on the held-out frames). Raises ``VAECollapseError`` if
+    the model collapsed (with ``check_collapse``); the error's ``stats``, ``history`` and
+    ``model`` carry the diagnostics. Short runs (e.g. the ``smoke`` preset's one epoch) are
+    expected to trip it: pass ``check_collapse=False`` there (the stats are still recorded).
     """
     train, held = flat_frames(frames_train), flat_frames(frames_heldout)
     schedule = Schedule(budget.vae_lr, budget.vae_epochs, budget.vae_batch,

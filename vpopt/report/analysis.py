@@ -1,0 +1,240 @@
+"""From a report directory's runs to its numbers: viewpoints, tests, Table III, claims.
+
+:func:`analyse` is the single place where a report computes statistics; every exporter
+(markdown, HTML, CSV, JSON, LaTeX, plots, the notebook) formats its :class:`Analysis`.
+All estimates come from :mod:`vpopt.stats`:
+
+- ``viewpoints``: :func:`vpopt.stats.summarize` (t interval of the mean score) for every
+  viewpoint with at least two runs, plus single-run viewpoints with no interval; the
+  normalised score's mean and interval likewise.
+- ``comparisons``: :func:`vpopt.stats.pairwise`, one multiple-comparison family at a time
+  (``family``), with a ``question`` per row and a seeds-needed power note.
+  Grid family (a grid, or the paper's six points inside a study): tilt pairs at each pan
+  and pan pairs at each tilt, the tests the paper's discussion rests on. Study family:
+  the top viewpoints against the best of the paper's viewpoints.
+- ``cells``: the grid laid out as Table III (tilt down, pan across), the better tilt of
+  each pan column marked, the paper's value beside each cell.
+- ``claims``: :func:`vpopt.report.paper.agreement`.
+- ``bands``: :func:`vpopt.stats.learning_curve_bands` over viewpoints with >= 2 seeds.
+"""
+
+from __future__ import annotations
+
+import itertools
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+import pandas as pd
+
+from vpopt import stats
+from vpopt.report.data import ReportData, analysis_curves, analysis_runs
+from vpopt.report.grid_config import StatsSpec
+from vpopt.report.paper import agreement, paper_value
+from vpopt.report.power import add_power_notes
+
+TOP_K = 5
+
+
+@dataclass
+class Analysis:
+    """A report's statistics (see the module docstring); frames may be empty, not None."""
+
+    runs: pd.DataFrame
+    viewpoints: pd.DataFrame
+    comparisons: pd.DataFrame
+    cells: pd.DataFrame
+    claims: pd.DataFrame
+    bands: pd.DataFrame
+    spec: StatsSpec
+    thetas: list[float] = field(default_factory=list)
+    phis: list[float] = field(default_factory=list)
+    notes: list[str] = field(default_factory=list)
+
+    @property
+    def best(self) -> dict[str, Any] | None:
+        """The viewpoint with the highest mean score among those with >= 2 runs."""
+        rated = self.viewpoints[self.viewpoints["n"] >= 2]
+        if rated.empty:
+            rated = self.viewpoints
+        return None if rated.empty else rated.sort_values("estimate").iloc[-1].to_dict()
+
+
+def _normalised(group: pd.DataFrame, confidence: float) -> tuple[float, float, float]:
+    values = pd.to_numeric(group.get("normalised_score"), errors="coerce").to_numpy(float)
+    if values.size == 0 or not np.all(np.isfinite(values)):
+        return np.nan, np.nan, np.nan
+    if values.size < 2:
+        return float(values[0]), np.nan, np.nan
+    ci = stats.mean_interval(values, "t", confidence)
+    return ci.estimate, ci.low, ci.high
+
+
+def viewpoint_table(runs: pd.DataFrame, confidence: float) -> pd.DataFrame:
+    """One row per viewpoint, best first: estimate, low, high, method, n, seeds, ... ."""
+    counts = runs.groupby("key")["seed"].size()
+    rated = runs[runs["key"].isin(counts[counts >= 2].index)]
+    parts = []
+    if not rated.empty:
+        summary = stats.summarize(rated, method="t", confidence=confidence)
+        parts.append(summary.rename(columns={"mean": "estimate"}))
+    single = runs[runs["key"].isin(counts[counts < 2].index)]
+    if not single.empty:
+        parts.append(pd.DataFrame({
+            "theta": single["theta"], "phi": single["phi"], "radius": single["radius"],
+            "key": single["key"], "n": 1, "estimate": single["score"],
+            "median": single["score"], "iqm": single["score"], "std": np.nan,
+            "low": np.nan, "high": np.nan, "confidence": confidence, "method": "single run",
+            "warning": "one run: no interval", "seeds": single["seed"].astype(str)}))
+    table = pd.concat(parts, ignore_index=True)
+    groups = dict(tuple(runs.groupby("key")))
+    norm = [_normalised(groups[k], confidence) for k in table["key"]]
+    table["normalised_estimate"] = [v[0] for v in norm]
+    table["normalised_low"] = [v[1] for v in norm]
+    table["normalised_high"] = [v[2] for v in norm]
+    from vpopt.report.grid_config import paper_label
+
+    table["label"] = [paper_label(t, p) for t, p in zip(table["theta"], table["phi"],
+                                                          strict=True)]
+    table["paper"] = [paper_value(t, p) for t, p in zip(table["theta"], table["phi"],
+                                                        strict=True)]
+    table = table.sort_values(["n", "estimate"], ascending=[True, False], kind="stable")
+    table = table.sort_values("estimate", ascending=False, kind="stable").reset_index(drop=True)
+    table.insert(0, "rank", np.arange(1, len(table) + 1))
+    return table
+
+
+def grid_axes(data: ReportData, viewpoints: pd.DataFrame) -> tuple[list[float], list[float]]:
+    """The pans and tilts of the Table III layout (``[], []`` if there is none)."""
+    if data.kind == "grid":
+        grid = data.config().get("grid") or {}
+        thetas = sorted({float(t) % 360.0 for t in grid.get("thetas", [])}
+                        or set(viewpoints["theta"]))
+        phis = sorted({float(p) for p in grid.get("phis", [])} or set(viewpoints["phi"]))
+        return thetas, phis
+    paper = viewpoints[viewpoints["label"] != ""]
+    if (paper["n"] >= 2).sum() < 2:  # a study without two rated paper points: no table
+        return [], []
+    return [0.0, 45.0, 90.0], [30.0, 45.0]
+
+
+def grid_cells(viewpoints: pd.DataFrame, thetas: list[float], phis: list[float]
+               ) -> pd.DataFrame:
+    """Table III cells: one row per (phi, theta) with the estimate, interval, n, paper."""
+    rows = []
+    for phi in phis:
+        for theta in thetas:
+            hit = viewpoints[(viewpoints["theta"] == theta) & (viewpoints["phi"] == phi)]
+            row = {"phi": phi, "theta": theta, "paper": paper_value(theta, phi)}
+            if hit.empty:
+                row.update(key=stats.viewpoint_key(theta, phi), n=0, estimate=np.nan)
+            else:
+                row.update({k: hit.iloc[0][k] for k in (
+                    "key", "label", "n", "estimate", "low", "high", "method", "seeds",
+                    "normalised_estimate", "normalised_low", "normalised_high")})
+            rows.append(row)
+    cells = pd.DataFrame(rows)
+    cells["n"] = cells["n"].astype(int)
+    rated = cells["n"] >= 2
+    cells["best_tilt"] = False  # the paper's bold: the better tilt in each pan column
+    cells["paper_best_tilt"] = False
+    for _, col in cells.groupby("theta"):
+        got = col[rated.loc[col.index]]
+        if len(got) >= 2:
+            cells.loc[got["estimate"].idxmax(), "best_tilt"] = True
+        paper = col.dropna(subset=["paper"])
+        if len(paper) >= 2:
+            cells.loc[paper["paper"].idxmax(), "paper_best_tilt"] = True
+    return cells
+
+
+def grid_pairs(cells: pd.DataFrame) -> list[tuple[str, str, str]]:
+    """``(key_a, key_b, question)``: tilts at each pan, then pans at each tilt."""
+    rated = cells[cells["n"] >= 2]
+    out = []
+    for theta, col in rated.groupby("theta", sort=True):
+        for a, b in itertools.combinations(col.sort_values("phi").itertuples(), 2):
+            out.append((a.key, b.key, f"tilt {a.phi:g}° vs {b.phi:g}° at pan {theta:g}°"))
+    for phi, row in rated.groupby("phi", sort=True):
+        for a, b in itertools.combinations(row.sort_values("theta").itertuples(), 2):
+            out.append((a.key, b.key, f"pan {a.theta:g}° vs {b.theta:g}° at tilt {phi:g}°"))
+    return out
+
+
+def study_pairs(viewpoints: pd.DataFrame) -> list[tuple[str, str, str]]:
+    """The top viewpoints against the best paper viewpoint (or against the top one)."""
+    rated = viewpoints[viewpoints["n"] >= 2]
+    paper = rated[rated["label"] != ""]
+    if not paper.empty:
+        base = paper.iloc[0]
+        name = f"paper viewpoint {base['label']}"
+    elif len(rated) >= 2:
+        base, name = rated.iloc[0], "the best viewpoint"
+    else:
+        return []
+    others = rated[rated["key"] != base["key"]].head(TOP_K)
+    return [(r.key, base["key"], f"{r.key} vs {name} ({base['key']})")
+            for r in others.itertuples()]
+
+
+def _family(runs: pd.DataFrame, pairs: list[tuple[str, str, str]], family: str,
+            spec: StatsSpec, notes: list[str]) -> pd.DataFrame | None:
+    if not pairs:
+        return None
+    keys = {k for a, b, _ in pairs for k in (a, b)}
+    try:
+        out = stats.pairwise(runs[runs["key"].isin(keys)], test=spec.test,
+                             correction=spec.correction, alpha=spec.alpha,
+                             rng=np.random.default_rng(0), pairs=[(a, b) for a, b, _ in pairs])
+    except ValueError as exc:  # e.g. zero spread, unmatched seeds for a paired test
+        notes.append(f"{family} comparisons skipped: {exc}")
+        return None
+    out.insert(0, "question", [q for _, _, q in pairs])
+    out.insert(0, "family", family)
+    return add_power_notes(out, runs, spec)
+
+
+def analyse(data: ReportData, spec: StatsSpec | None = None) -> Analysis:
+    """The :class:`Analysis` of ``data`` (see the module docstring)."""
+    spec = spec or _spec_of(data)
+    runs, notes = analysis_runs(data.runs)
+    viewpoints = viewpoint_table(runs, spec.confidence)
+    thetas, phis = grid_axes(data, viewpoints)
+    cells = grid_cells(viewpoints, thetas, phis) if thetas else pd.DataFrame()
+    families = []
+    if not cells.empty:
+        families.append(_family(runs, grid_pairs(cells), "grid", spec, notes))
+    if data.kind == "study":
+        families.append(_family(runs, study_pairs(viewpoints), "study", spec, notes))
+    found = [f for f in families if f is not None]
+    comparisons = pd.concat(found, ignore_index=True) if found else pd.DataFrame()
+    claims = (agreement(cells, comparisons[comparisons["family"] == "grid"]
+                        if not comparisons.empty else None, spec.alpha)
+              if not cells.empty else pd.DataFrame())
+    return Analysis(runs, viewpoints, comparisons, cells, claims, _bands(data, runs, spec),
+                    spec, thetas, phis, notes + _sample_notes(viewpoints))
+
+
+def _spec_of(data: ReportData) -> StatsSpec:
+    """The grid file's ``[stats]`` table when there is one, else the defaults."""
+    values = data.config().get("stats") if data.grid_meta else None
+    return StatsSpec(**values) if values else StatsSpec()
+
+
+def _bands(data: ReportData, runs: pd.DataFrame, spec: StatsSpec) -> pd.DataFrame:
+    curves = analysis_curves(data.curves, runs)
+    if curves.empty:
+        return pd.DataFrame()
+    seeds = curves.groupby(["key", "generation"])["seed"].transform("nunique")
+    curves = curves[seeds >= 2]
+    if curves.empty:
+        return pd.DataFrame()
+    return stats.learning_curve_bands(curves, confidence=spec.confidence)
+
+
+def _sample_notes(viewpoints: pd.DataFrame) -> list[str]:
+    single = int((viewpoints["n"] < 2).sum())
+    if not single:
+        return []
+    return [f"{single} viewpoint(s) have a single run: listed without an interval and "
+            "left out of the tests"]

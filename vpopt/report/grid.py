@@ -1,0 +1,254 @@
+"""``run_grid(config) -> GridResult``: what ``vpopt grid`` does before it reports.
+
+Every ``(viewpoint, seed)`` pair of the grid is one job in a single flat list, run by
+``n_jobs`` loky processes (``inner_max_num_threads=1``: several single-threaded trainings
+beat one trainer fighting over the cores), each through the search layer's
+:func:`vpopt.search.runner.run_one`, so a run is evaluated and recorded exactly as a study
+trial's seed is. The objective caches every run under ``runs_dir``: re-running a grid
+recomputes nothing, and a killed grid resumes (finished runs return at once, a killed run
+resumes from its last stage file).
+
+Tables: ``reports/<name>/runs.csv`` (the study layer's ``RUN_COLUMNS``, ``stage="grid"``)
+and ``curves.csv`` (``CURVE_COLUMNS``) are rewritten atomically after every completed
+run, so a kill loses no completed run from them. A row already in ``runs.csv`` for the
+same ``cache_key`` is kept as it is when its run comes back from the cache, so a re-run
+leaves the tables byte-for-byte unchanged. ``grid.json`` holds the configuration, the
+seed list, the machine and the package versions the runs were made with.
+"""
+
+from __future__ import annotations
+
+import datetime as dt
+import json
+import logging
+import os
+import platform
+import socket
+import sys
+from collections.abc import Iterator
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import joblib
+import numpy as np
+import pandas as pd
+from tqdm import tqdm
+
+from vpopt.objective.result import package_versions
+from vpopt.report.grid_config import GridConfig, paper_label
+from vpopt.search.runner import resolve_objective, run_one
+from vpopt.search.tables import CURVE_COLUMNS, RUN_COLUMNS, atomic_write_csv
+
+log = logging.getLogger("vpopt.report")
+STAGE = "grid"
+
+
+@dataclass
+class GridResult:
+    """What :func:`run_grid` achieved; ``records`` are the runs' JSON-clean records."""
+
+    name: str
+    report_dir: Path
+    runs_csv: Path
+    curves_csv: Path
+    n_runs: int
+    n_computed: int = 0
+    n_cached: int = 0
+    records: list[dict[str, Any]] = field(default_factory=list)
+    failures: list[dict[str, Any]] = field(default_factory=list)
+    note: str = ""
+
+
+def machine_info() -> dict[str, Any]:
+    """This machine as a report states it: host, architecture, OS, CPU count."""
+    return {"node": platform.node(), "machine": platform.machine(),
+            "system": f"{platform.system()} {platform.release()}",
+            "cpu_count": os.cpu_count(), "python": platform.python_version()}
+
+
+def safe_run(index: int, ref: str, viewpoint: Any, seed: int, budget: Any, runs_dir: str,
+             scene: Any) -> tuple[int, dict[str, Any] | None, str | None]:
+    """``(index, record, None)``, or ``(index, None, error)`` if the run raised.
+
+    A failing run must not cancel the other runs of the grid (joblib would), so the
+    error travels back as text and the grid reports it at the end.
+    """
+    try:
+        return index, run_one(ref, viewpoint, seed, budget, runs_dir, scene), None
+    except Exception as exc:  # noqa: BLE001 - reported, not swallowed
+        return index, None, f"{type(exc).__name__}: {exc}"[:2000]
+
+
+def iter_runs(config: GridConfig, jobs: list[tuple[Any, int]]
+              ) -> Iterator[tuple[int, dict[str, Any] | None, str | None]]:
+    """Run ``jobs`` and yield ``safe_run`` results as they complete (any order)."""
+    args = [(i, config.objective, vp, int(s), config.budget, str(config.runs_dir),
+             config.scene) for i, (vp, s) in enumerate(jobs)]
+    n = min((os.cpu_count() or 1) if config.n_jobs == -1 else config.n_jobs, len(args))
+    if n <= 1:  # in this process: simple to debug, and what tests of one job use
+        for a in args:
+            yield safe_run(*a)
+        return
+    with joblib.parallel_config(backend="loky", inner_max_num_threads=1):
+        parallel = joblib.Parallel(n_jobs=n, return_as="generator_unordered")
+        yield from parallel(joblib.delayed(safe_run)(*a) for a in args)
+
+
+def grid_row(config: GridConfig, record: dict[str, Any], seed_index: int) -> dict[str, Any]:
+    """One ``runs.csv`` row (``RUN_COLUMNS``) of a grid run's record."""
+    vp = record["viewpoint"]
+    return {
+        "study": config.name, "stage": STAGE, "trial": pd.NA,
+        "candidate": paper_label(vp["theta"], vp["phi"]), "theta": vp["theta"],
+        "phi": vp["phi"], "radius": vp["radius"], "seed": int(record["seed"]),
+        "seed_index": seed_index, "score": record["score"],
+        "normalised_score": record.get("normalised_score"),
+        "budget": (record.get("budget") or {}).get("name", ""),
+        "objective": record.get("objective", config.objective),
+        "run_dir": record.get("run_dir", ""), "cache_key": record.get("cache_key", ""),
+        "cached": bool(record.get("cached", False)), "wall_s": record.get("wall_s"),
+        "worker": f"{socket.gethostname()}:{record.get('pid', '?')}",
+        "datetime_complete": dt.datetime.now(dt.timezone.utc).isoformat(timespec="seconds"),
+    }
+
+
+def curve_rows(config: GridConfig, record: dict[str, Any]) -> pd.DataFrame:
+    """The run's logged rewards as ``curves.csv`` rows (``CURVE_COLUMNS``)."""
+    curve = np.asarray(record.get("curve") or [], dtype=float).reshape(-1, 2)
+    vp = record["viewpoint"]
+    part = pd.DataFrame({"generation": curve[:, 0].astype(int), "reward": curve[:, 1]})
+    fixed = {"study": config.name, "stage": STAGE, "trial": pd.NA, "theta": vp["theta"],
+             "phi": vp["phi"], "radius": vp["radius"], "seed": int(record["seed"])}
+    for key, value in fixed.items():
+        part[key] = value
+    return part[CURVE_COLUMNS]
+
+
+def _old_rows(path: Path) -> dict[str, dict[str, Any]]:
+    """Rows of an existing ``runs.csv`` by cache key (to keep them unchanged on re-runs)."""
+    if not path.exists():
+        return {}
+    try:
+        old = pd.read_csv(path, dtype={"trial": "Int64"}, keep_default_na=True)
+    except (pd.errors.EmptyDataError, pd.errors.ParserError):
+        return {}
+    if list(old.columns) != RUN_COLUMNS:
+        return {}
+    old = old[old["stage"] == STAGE]
+    return {str(r["cache_key"]): r for r in old.to_dict(orient="records") if r["cache_key"]}
+
+
+class _Tables:
+    """The grid's runs/curves tables, rewritten atomically as runs complete."""
+
+    def __init__(self, config: GridConfig, jobs: list[tuple[Any, int]]) -> None:
+        self.config = config
+        self.runs_csv = config.report_dir / "runs.csv"
+        self.curves_csv = config.report_dir / "curves.csv"
+        self.old = _old_rows(self.runs_csv)
+        self.rows: dict[int, dict[str, Any]] = {}
+        self.curves: dict[int, pd.DataFrame] = {}
+        self.seed_index = {int(s): i for i, s in enumerate(config.seed_list())}
+
+    def add(self, index: int, record: dict[str, Any]) -> None:
+        row = grid_row(self.config, record, self.seed_index.get(int(record["seed"]), -1))
+        kept = self.old.get(row["cache_key"])
+        # A run served from the cache keeps the row of the computation that made it.
+        self.rows[index] = kept if (kept is not None and row["cached"]) else row
+        self.curves[index] = curve_rows(self.config, record)
+
+    def write(self) -> None:
+        order = sorted(self.rows)
+        runs = pd.DataFrame([self.rows[i] for i in order], columns=RUN_COLUMNS)
+        runs["trial"] = runs["trial"].astype("Int64")
+        parts = [self.curves[i] for i in order if len(self.curves[i])]
+        curves = (pd.concat(parts, ignore_index=True) if parts
+                  else pd.DataFrame(columns=CURVE_COLUMNS))
+        curves["trial"] = curves["trial"].astype("Int64")
+        atomic_write_csv(runs, self.runs_csv)
+        atomic_write_csv(curves, self.curves_csv)
+
+
+def _write_meta(config: GridConfig, records: list[dict[str, Any]], computed: int) -> None:
+    """``grid.json``: configuration, seeds, machine and versions (see module docstring)."""
+    path = config.report_dir / "grid.json"
+    old: dict[str, Any] = {}
+    if path.exists():
+        try:
+            old = json.loads(path.read_text())
+        except (OSError, json.JSONDecodeError):
+            old = {}
+    versions = [r["versions"] for r in records if r.get("versions")]
+    distinct = [json.loads(v) for v in sorted({json.dumps(v, sort_keys=True) for v in versions})]
+    same = old.get("identity") == json.loads(json.dumps(config.identity()))
+    # A re-run served from the cache keeps the machine the runs were made on.
+    machine = old.get("machine") if (same and computed == 0 and old.get("machine")) \
+        else machine_info()
+    meta = {"kind": "grid", "name": config.name, "identity": config.identity(),
+            "config": config.to_dict(), "grid_file": config.source_text,
+            "seeds": config.seed_list(), "budget": config.budget.to_dict(),
+            "machine": machine, "versions": distinct[0] if distinct else package_versions(),
+            "all_versions": distinct, "n_runs": len(records),
+            "created": old.get("created") if same and old.get("created") else _now(),
+            "argv": sys.argv}
+    from vpopt.search.confirm import write_json
+
+    write_json(path, meta)
+
+
+def _now() -> str:
+    return dt.datetime.now(dt.timezone.utc).isoformat(timespec="seconds")
+
+
+def _identity_note(config: GridConfig) -> str:
+    path = config.report_dir / "grid.json"
+    if not path.exists():
+        return ""
+    try:
+        old = json.loads(path.read_text()).get("identity")
+    except (OSError, json.JSONDecodeError):
+        return ""
+    want = json.loads(json.dumps(config.identity()))
+    if old is None or old == want:
+        return ""
+    diff = sorted(k for k in set(want) | set(old) if want.get(k) != old.get(k))
+    return (f"reports/{config.name} held a grid with other {', '.join(diff)}; its tables now "
+            "describe this grid (the old runs stay in the run cache)")
+
+
+def run_grid(config: GridConfig, *, progress: bool = True) -> GridResult:
+    """Run (or resume) every ``(viewpoint, seed)`` of ``config``; see the module docstring."""
+    resolve_objective(config.objective)  # a bad objective fails before any work
+    config.report_dir.mkdir(parents=True, exist_ok=True)
+    jobs = config.jobs()
+    tables = _Tables(config, jobs)
+    result = GridResult(config.name, config.report_dir, tables.runs_csv, tables.curves_csv,
+                        len(jobs), note=_identity_note(config))
+    records: dict[int, dict[str, Any]] = {}
+    bar = tqdm(total=len(jobs), desc=f"grid {config.name}", unit="run", file=sys.stderr,
+               disable=not progress, dynamic_ncols=True)
+    try:
+        for index, record, error in iter_runs(config, jobs):
+            bar.update(1)
+            if record is None:
+                vp, seed = jobs[index]
+                result.failures.append({"viewpoint": vp.to_dict(), "seed": seed,
+                                        "error": error})
+                log.error("grid %s: %s seed %d failed: %s", config.name, vp.label(), seed,
+                          error)
+                continue
+            records[index] = record
+            result.n_cached += bool(record.get("cached"))
+            result.n_computed += not record.get("cached")
+            tables.add(index, record)
+            tables.write()
+            bar.set_postfix(cached=result.n_cached, failed=len(result.failures),
+                            refresh=False)
+    finally:
+        bar.close()
+        if tables.rows:
+            tables.write()
+        result.records = [records[i] for i in sorted(records)]
+        _write_meta(config, result.records, result.n_computed)
+    return result

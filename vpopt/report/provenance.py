@@ -1,0 +1,152 @@
+"""Where a report's numbers came from: budget, seeds, machine and package versions.
+
+Every plot and table of a report states its :class:`Provenance` (``footer`` for plots,
+``lines`` for documents). Sources, best first:
+
+1. ``grid.json`` (written by ``vpopt grid``): the budget, the seed list, the machine the
+   runs were made on and the versions from the runs' ``RunResult.versions``;
+2. ``best.json`` (written by ``vpopt study``): its ``provenance`` (budget, seeds, worker
+   host, versions of the finalising process);
+3. ``runs.csv`` alone: budget names, seeds and worker hosts from its columns, versions
+   from a run's ``result.json`` when its ``run_dir`` is readable, else this machine's
+   ``package_versions()`` (and the source says so).
+"""
+
+from __future__ import annotations
+
+import json
+import textwrap
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import pandas as pd
+
+from vpopt.objective.result import package_versions
+
+#: Packages named in a footer (the full dict goes into the documents).
+KEY_PACKAGES = ("vpopt", "torch", "pybullet", "cma", "numpy", "optuna", "python")
+
+
+@dataclass(frozen=True)
+class Provenance:
+    """The budget, seeds, machine and versions behind a report (see module docstring)."""
+
+    budget: str
+    budget_detail: dict[str, Any] = field(default_factory=dict)
+    seeds: tuple[int, ...] = ()
+    seeds_per_viewpoint: str = ""
+    machine: dict[str, Any] = field(default_factory=dict)
+    versions: dict[str, str] = field(default_factory=dict)
+    source: str = ""
+
+    def budget_text(self) -> str:
+        """``"quick (40 generations, popsize 8, reward every 5)"`` or just the name."""
+        b = self.budget_detail
+        if not b:
+            return self.budget
+        return (f"{self.budget} ({b.get('generations')} generations, popsize "
+                f"{b.get('popsize')}, reward logged every {b.get('eval_every')}, "
+                f"{b.get('rollouts')} rollouts, VAE {b.get('vae_epochs')} / MDN-RNN "
+                f"{b.get('mdrnn_epochs')} epochs)")
+
+    def seeds_text(self) -> str:
+        shown = ", ".join(str(s) for s in self.seeds[:8])
+        more = f", ... ({len(self.seeds)} in all)" if len(self.seeds) > 8 else ""
+        per = f"{self.seeds_per_viewpoint} per viewpoint" if self.seeds_per_viewpoint else ""
+        listed = f"seeds {shown}{more}" if shown else "seeds unknown"
+        return f"{per}: {listed}" if per else listed
+
+    def machine_text(self) -> str:
+        m = self.machine
+        if not m:
+            return "machine unknown"
+        cpus = m.get("cpu_count")
+        return (f"{m.get('node', '?')} ({m.get('machine', '?')}, "
+                f"{cpus if cpus else '?'} CPUs{', ' + m['system'] if m.get('system') else ''})")
+
+    def versions_text(self) -> str:
+        return ", ".join(f"{k} {self.versions[k]}" for k in KEY_PACKAGES if k in self.versions)
+
+    def footer(self, width: int = 150) -> str:
+        """Two or three short lines for the bottom of a plot."""
+        text = (f"budget {self.budget} | {self.seeds_text()} | {self.machine_text()} | "
+                f"{self.versions_text()}")
+        return "\n".join(textwrap.wrap(text, width))
+
+    def lines(self) -> list[tuple[str, str]]:
+        """``(label, text)`` pairs for a document's provenance section."""
+        return [("budget", self.budget_text()), ("seeds", self.seeds_text()),
+                ("machine", self.machine_text()), ("versions", self.versions_text()),
+                ("source", self.source)]
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"budget": self.budget, "budget_detail": self.budget_detail,
+                "seeds": list(self.seeds), "seeds_per_viewpoint": self.seeds_per_viewpoint,
+                "machine": self.machine, "versions": self.versions, "source": self.source}
+
+
+def _per_viewpoint(runs: pd.DataFrame) -> str:
+    if runs.empty:
+        return ""
+    counts = runs.groupby(["theta", "phi"])["seed"].nunique()
+    lo, hi = int(counts.min()), int(counts.max())
+    return str(lo) if lo == hi else f"{lo} to {hi}"
+
+
+def _run_versions(runs: pd.DataFrame) -> dict[str, str] | None:
+    """Versions from the first readable run directory's ``result.json``."""
+    for run_dir in runs.get("run_dir", pd.Series(dtype=str)).dropna().astype(str)[:20]:
+        path = Path(run_dir) / "result.json"
+        try:
+            versions = json.loads(path.read_text()).get("versions")
+        except (OSError, ValueError):
+            continue
+        if versions:
+            return dict(versions)
+    return None
+
+
+def _hosts(runs: pd.DataFrame) -> str:
+    hosts = sorted({str(w).rsplit(":", 1)[0] for w in runs.get("worker", []) if str(w)
+                    and str(w) != "nan"})
+    return ", ".join(hosts)
+
+
+def from_grid(meta: dict[str, Any], runs: pd.DataFrame) -> Provenance:
+    budget = meta.get("budget") or {}
+    return Provenance(
+        budget=str(budget.get("name", "?")), budget_detail=budget,
+        seeds=tuple(int(s) for s in meta.get("seeds") or ()),
+        seeds_per_viewpoint=_per_viewpoint(runs), machine=meta.get("machine") or {},
+        versions=meta.get("versions") or {}, source="grid.json (written by vpopt grid)")
+
+
+def from_study(best: dict[str, Any], runs: pd.DataFrame) -> Provenance:
+    prov = best.get("provenance") or {}
+    budget = prov.get("budget") or {}
+    versions = _run_versions(runs) or prov.get("versions") or {}
+    worker = prov.get("worker") or {}
+    machine = {"node": worker.get("host") or _hosts(runs),
+               "machine": versions.get("machine", "?"), "cpu_count": None}
+    return Provenance(
+        budget=str(budget.get("name", "?")), budget_detail=budget,
+        seeds=tuple(int(s) for s in prov.get("seeds") or ()),
+        seeds_per_viewpoint=_per_viewpoint(runs), machine=machine, versions=versions,
+        source="best.json (written by vpopt study)")
+
+
+def from_runs(runs: pd.DataFrame) -> Provenance:
+    """Provenance from the runs table alone (no grid.json or best.json)."""
+    budgets = sorted({str(b) for b in runs.get("budget", pd.Series(dtype=str)).dropna()})
+    versions = _run_versions(runs)
+    source = "runs.csv"
+    if versions is None:
+        versions = package_versions()
+        source += "; versions are the reporting machine's (no run's result.json was readable)"
+    seeds = sorted({int(s) for s in runs["seed"].dropna()}) if "seed" in runs else []
+    machine = {"node": _hosts(runs) or "?", "machine": versions.get("machine", "?"),
+               "cpu_count": None}
+    return Provenance(budget=", ".join(budgets) or "?", seeds=tuple(seeds),
+                      seeds_per_viewpoint=_per_viewpoint(runs), machine=machine,
+                      versions=versions, source=source)
