@@ -98,7 +98,6 @@ def viewpoint_table(runs: pd.DataFrame, confidence: float) -> pd.DataFrame:
                                                           strict=True)]
     table["paper"] = [paper_value(t, p) for t, p in zip(table["theta"], table["phi"],
                                                         strict=True)]
-    table = table.sort_values(["n", "estimate"], ascending=[True, False], kind="stable")
     table = table.sort_values("estimate", ascending=False, kind="stable").reset_index(drop=True)
     table.insert(0, "rank", np.arange(1, len(table) + 1))
     return table

@@ -101,8 +101,10 @@ def _tilt_claims(cells, comparisons, alpha) -> list[dict[str, Any]]:
         agrees_all.append(agrees)
         sig_all.append(sig)
     known = [a for a in agrees_all if a is not None]
-    every = None if len(known) < 3 else all(known)
-    sig = None if every is None or None in sig_all else all(sig_all)
+    # One pan against the claim refutes "every pan"; confirming it needs all three.
+    every = False if not all(known) else (True if len(known) == 3 else None)
+    sig = False if every is False else (
+        None if every is None or None in sig_all else all(sig_all))
     ours = f"agrees at {sum(known)} of {len(known)} pans tested" if known else ""
     rows.append(_row(claim, "all pans", "holds at all 3 pans", ours, every, sig, None))
     return rows

@@ -1,0 +1,96 @@
+"""The objective over the pan/tilt plane: evaluated points and, for a study, the GP's mean.
+
+For a study the surface is the search layer's own model: :class:`vpopt.search.gp.SphereGP`
+(a Matern GP on the viewing direction's unit vector, so pan wraps around at 0/360) fitted
+to the study's trials (each trial's value is the mean score of its seeds, as the search
+saw it), on the study's search zone. Pan is drawn on [0, 360) whatever the study's pan
+range; points outside the zone are masked. A grid has no model: only its points.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+import pandas as pd
+
+from vpopt.report.data import ReportData
+
+PAN_STEP, TILT_STEPS = 2.0, 60
+
+
+@dataclass
+class Surface:
+    """A posterior-mean surface on a pan x tilt mesh (``mean`` NaN outside the zone)."""
+
+    theta: np.ndarray
+    phi: np.ndarray
+    mean: np.ndarray
+    sd: np.ndarray
+    points: np.ndarray
+    values: np.ndarray
+    note: str
+
+
+def trial_points(runs: pd.DataFrame) -> tuple[np.ndarray, np.ndarray]:
+    """``[theta, phi, radius]`` and the mean score of each search trial (or viewpoint)."""
+    df = runs.copy()
+    search = df[df["stage"] == "search"] if "stage" in df.columns else df
+    if not search.empty:
+        df = search
+    has_trial = "trial" in df.columns and df["trial"].notna().any()
+    by = ["trial"] if has_trial else ["key"]
+    grouped = df.groupby(by, dropna=True).agg(theta=("theta", "first"), phi=("phi", "first"),
+                                              radius=("radius", "first"),
+                                              value=("score", "mean"))
+    radius = grouped["radius"].fillna(grouped["radius"].median())
+    points = np.column_stack([grouped["theta"], grouped["phi"], radius.fillna(1.8)])
+    return points.astype(float), grouped["value"].to_numpy(dtype=float)
+
+
+def _zone(data: ReportData, points: np.ndarray) -> Any:
+    from vpopt.search.space import SearchSpace
+
+    search = dict(data.config().get("search") or {})
+    try:
+        return SearchSpace(**search).zone() if search else SearchSpace(
+            radius=float(np.median(points[:, 2]))).zone()
+    except (TypeError, ValueError):  # an older or foreign best.json: fall back to defaults
+        return SearchSpace(radius=float(np.median(points[:, 2]))).zone()
+
+
+def posterior_surface(data: ReportData, runs: pd.DataFrame) -> Surface | None:
+    """The study's GP posterior mean on the plane, or ``None`` (a grid, < 3 trials, no sklearn)."""
+    if data.kind != "study":
+        return None
+    points, values = trial_points(runs)
+    if len(values) < 3:
+        return None
+    try:
+        from vpopt.search.gp import SphereGP
+    except ImportError:  # scikit-learn missing: the plot shows the points only
+        return None
+    zone = _zone(data, points)
+    theta = np.arange(0.0, 360.0 + PAN_STEP / 2, PAN_STEP)
+    phi = np.linspace(zone.tilt[0], zone.tilt[1], TILT_STEPS)
+    tt, pp = np.meshgrid(theta, phi)
+    radius = float(np.median(points[:, 2]))
+    mesh = np.column_stack([tt.ravel(), pp.ravel(), np.full(tt.size, radius)])
+    model = SphereGP(zone, random_state=0).fit(points, values)
+    mean, sd = model.predict(mesh)
+    inside = np.array([zone.to_pan(t) is not None for t in mesh[:, 0]])
+    mean = np.where(inside, mean, np.nan).reshape(tt.shape)
+    sd = np.where(inside, sd, np.nan).reshape(tt.shape)
+    note = (f"sphere-GP posterior mean over {len(values)} trials (each the mean of its "
+            f"seeds), radius {radius:g} m")
+    return Surface(tt, pp, mean, sd, points, values, note)
+
+
+def recommendation(data: ReportData) -> tuple[float, float, float] | None:
+    """The study's recommended viewpoint from ``best.json`` (theta, phi, radius)."""
+    rec = (data.best or {}).get("recommendation") or {}
+    vp = rec.get("viewpoint")
+    if not vp:
+        return None
+    return float(vp["theta"]) % 360.0, float(vp["phi"]), float(vp.get("radius", 1.8))
