@@ -16,11 +16,21 @@ All estimates come from :mod:`vpopt.stats`:
   each pan column marked, the paper's value beside each cell.
 - ``claims``: :func:`vpopt.report.paper.agreement`.
 - ``bands``: :func:`vpopt.stats.learning_curve_bands` over viewpoints with >= 2 seeds.
+
+Power note: each comparison row already carries the test's power at the observed effect
+and the smallest difference detectable at its sample sizes; :func:`add_power_notes` adds
+``seeds_needed``, the seeds per viewpoint a two-sided two-sample t test needs to detect
+the *observed* difference with the observed pooled spread at power ``StatsSpec.power``,
+at ``planning_alpha`` = alpha / m (Bonferroni over the m tests of the family: the
+strictest level Holm may apply, so the number suffices whatever the other tests show).
+Effects observed from 2 to 4 seeds are noisy, so the number is a rough guide, which the
+``power_note`` text says.
 """
 
 from __future__ import annotations
 
 import itertools
+import math
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -31,9 +41,10 @@ from vpopt import stats
 from vpopt.report.data import ReportData, analysis_curves, analysis_runs
 from vpopt.report.grid_config import StatsSpec
 from vpopt.report.paper import agreement, paper_value
-from vpopt.report.power import add_power_notes
 
 TOP_K = 5
+#: seeds per viewpoint beyond which a power note just says "more than this".
+MAX_SEEDS = 100_000
 
 
 @dataclass
@@ -195,7 +206,7 @@ def _family(runs: pd.DataFrame, pairs: list[tuple[str, str, str]], family: str,
 
 def analyse(data: ReportData, spec: StatsSpec | None = None) -> Analysis:
     """The :class:`Analysis` of ``data`` (see the module docstring)."""
-    spec = spec or _spec_of(data)
+    spec = spec or stats_spec_of(data)
     runs, notes = analysis_runs(data.runs)
     viewpoints = viewpoint_table(runs, spec.confidence)
     thetas, phis = grid_axes(data, viewpoints)
@@ -214,10 +225,17 @@ def analyse(data: ReportData, spec: StatsSpec | None = None) -> Analysis:
                     spec, thetas, phis, notes + _sample_notes(viewpoints))
 
 
-def _spec_of(data: ReportData) -> StatsSpec:
-    """The grid file's ``[stats]`` table when there is one, else the defaults."""
+def stats_spec_of(data: ReportData) -> StatsSpec:
+    """The grid file's ``[stats]`` table when there is one (and it is valid), else defaults."""
     values = data.config().get("stats") if data.grid_meta else None
-    return StatsSpec(**values) if values else StatsSpec()
+    if not values:
+        return StatsSpec()
+    from vpopt.config import replace_checked
+
+    try:
+        return replace_checked(StatsSpec(), dict(values))
+    except ValueError:  # a grid.json from another version: report with the defaults
+        return StatsSpec()
 
 
 def _bands(data: ReportData, runs: pd.DataFrame, spec: StatsSpec) -> pd.DataFrame:
@@ -237,3 +255,71 @@ def _sample_notes(viewpoints: pd.DataFrame) -> list[str]:
         return []
     return [f"{single} viewpoint(s) have a single run: listed without an interval and "
             "left out of the tests"]
+
+
+# --- power notes ---------------------------------------------------------------
+
+
+def _seeds(difference: float, sd: float, alpha: float, power: float) -> int | None:
+    """Smallest n >= 2 with ``power_two_sample(difference / sd, n, n, alpha) >= power``.
+
+    The same answer as :func:`vpopt.stats.seeds_needed`, found by doubling then bisection
+    on scalar n: ``seeds_needed`` scans every n up to its bound in one vectorised call,
+    whose scipy NaNs fall back to quadrature one by one and can take seconds per row.
+    """
+    if not (math.isfinite(difference) and math.isfinite(sd)) or sd <= 0 or difference == 0:
+        return None
+    effect = abs(difference) / sd
+
+    def enough(n: int) -> bool:
+        return bool(stats.power_two_sample(effect, n, n, alpha) >= power)
+
+    lo, hi = 1, 2  # invariant: enough(hi) once found, not enough(lo) (n=1 has no test)
+    while not enough(hi):
+        lo, hi = hi, hi * 2
+        if hi > MAX_SEEDS:
+            return None
+    while hi - lo > 1:
+        mid = (lo + hi) // 2
+        lo, hi = (lo, mid) if enough(mid) else (mid, hi)
+    return hi
+
+
+def power_note(row: dict[str, Any], needed: int | None, spec: StatsSpec) -> str:
+    """One sentence on the row's power and the seeds its observed difference needs."""
+    n = min(int(row["n_a"]), int(row["n_b"]))
+    head = (f"power {float(row['power']):.2f} at the observed difference "
+            f"{float(row['difference_estimate']):+.3g} with {n} seeds; ")
+    if needed is None:
+        return head + (f"more than {MAX_SEEDS} seeds per viewpoint would be needed: the "
+                       "difference is negligible against the spread")
+    more = "enough already" if needed <= n else f"{needed} seeds per viewpoint"
+    return head + (f"{more} for {spec.power:.0%} power at alpha/m = {row['planning_alpha']:.3g}"
+                   " (rough: the observed effect is itself noisy)")
+
+
+def add_power_notes(comparisons: pd.DataFrame, runs: pd.DataFrame, spec: StatsSpec
+                    ) -> pd.DataFrame:
+    """``comparisons`` with ``pooled_sd``, ``planning_alpha``, ``seeds_needed``, ``power_note``.
+
+    ``runs`` must have ``key`` and ``score`` columns (the analysed runs).
+    """
+    out = comparisons.copy()
+    scores = {k: g["score"].to_numpy(dtype=float) for k, g in runs.groupby("key")}
+    m = max(1, len(out))
+    planning = spec.alpha / m
+    sds, needed, notes = [], [], []
+    for row in out.to_dict(orient="records"):
+        a, b = scores[row["a"]], scores[row["b"]]
+        sd = stats.pooled_sd(a, b)
+        k = _seeds(float(row["difference_estimate"]), sd, planning, spec.power)
+        row["planning_alpha"] = planning
+        sds.append(sd)
+        needed.append(k)
+        notes.append(power_note(row, k, spec))
+    out["pooled_sd"] = sds
+    out["planning_alpha"] = planning
+    out["seeds_needed"] = pd.array([np.nan if k is None else k for k in needed],
+                                   dtype="Int64")
+    out["power_note"] = notes
+    return out

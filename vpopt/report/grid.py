@@ -109,7 +109,7 @@ def grid_row(config: GridConfig, record: dict[str, Any], seed_index: int) -> dic
         "run_dir": record.get("run_dir", ""), "cache_key": record.get("cache_key", ""),
         "cached": bool(record.get("cached", False)), "wall_s": record.get("wall_s"),
         "worker": f"{socket.gethostname()}:{record.get('pid', '?')}",
-        "datetime_complete": dt.datetime.now(dt.timezone.utc).isoformat(timespec="seconds"),
+        "datetime_complete": dt.datetime.now(dt.UTC).isoformat(timespec="seconds"),
     }
 
 
@@ -179,9 +179,11 @@ def _write_meta(config: GridConfig, records: list[dict[str, Any]], computed: int
             old = json.loads(path.read_text())
         except (OSError, json.JSONDecodeError):
             old = {}
-    versions = [r["versions"] for r in records if r.get("versions")]
-    distinct = [json.loads(v) for v in sorted({json.dumps(v, sort_keys=True) for v in versions})]
     same = old.get("identity") == json.loads(json.dumps(config.identity()))
+    versions = [r["versions"] for r in records if r.get("versions")]
+    if not versions and same:  # the start of a re-run: keep what the runs were made with
+        versions = old.get("all_versions") or []
+    distinct = [json.loads(v) for v in sorted({json.dumps(v, sort_keys=True) for v in versions})]
     # A re-run served from the cache keeps the machine the runs were made on.
     machine = old.get("machine") if (same and computed == 0 and old.get("machine")) \
         else machine_info()
@@ -189,7 +191,7 @@ def _write_meta(config: GridConfig, records: list[dict[str, Any]], computed: int
             "config": config.to_dict(), "grid_file": config.source_text,
             "seeds": config.seed_list(), "budget": config.budget.to_dict(),
             "machine": machine, "versions": distinct[0] if distinct else package_versions(),
-            "all_versions": distinct, "n_runs": len(records),
+            "all_versions": distinct, "n_runs": len(records) or old.get("n_runs", 0),
             "created": old.get("created") if same and old.get("created") else _now(),
             "argv": sys.argv}
     from vpopt.search.confirm import write_json
@@ -198,7 +200,7 @@ def _write_meta(config: GridConfig, records: list[dict[str, Any]], computed: int
 
 
 def _now() -> str:
-    return dt.datetime.now(dt.timezone.utc).isoformat(timespec="seconds")
+    return dt.datetime.now(dt.UTC).isoformat(timespec="seconds")
 
 
 def _identity_note(config: GridConfig) -> str:
@@ -226,6 +228,8 @@ def run_grid(config: GridConfig, *, progress: bool = True) -> GridResult:
     result = GridResult(config.name, config.report_dir, tables.runs_csv, tables.curves_csv,
                         len(jobs), note=_identity_note(config))
     records: dict[int, dict[str, Any]] = {}
+    # Written first too, so a grid killed before its end still states budget and seeds.
+    _write_meta(config, [], 0)
     bar = tqdm(total=len(jobs), desc=f"grid {config.name}", unit="run", file=sys.stderr,
                disable=not progress, dynamic_ncols=True)
     try:

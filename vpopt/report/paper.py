@@ -174,4 +174,7 @@ def agreement(cells: pd.DataFrame | None, comparisons: pd.DataFrame | None,
     rows = _tilt_claims(cells, comps, alpha)
     rows.append(_pan90_claim(cells, comps, alpha))
     rows.append(_small_claim(cells, comps, alpha))
-    return pd.DataFrame(rows, columns=CLAIM_COLUMNS)
+    out = pd.DataFrame(rows, columns=CLAIM_COLUMNS)
+    for col in ("agrees", "significant"):  # True / False / None, never numpy bools
+        out[col] = pd.Series([r[col] for r in rows], dtype=object)
+    return out

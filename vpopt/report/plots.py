@@ -9,12 +9,16 @@ writes it as PNG and SVG. Figures:
 - ``forest``: the top viewpoints' intervals;
 - ``curves_all`` / ``curves_theta`` / ``curves_phi``: learning curves like the paper's
   Figs. 7, 8 and 9 (mean over seeds and its 95% band at every logged generation);
-- ``views``: renders of the recommended and the paper's best viewpoints (see
-  :mod:`vpopt.report.views`).
+- ``views``: renders of the recommended and the paper's best viewpoints. "Recommended"
+  is a study's ``best.json`` recommendation, or a grid's viewpoint with the highest mean
+  score; "the paper's best" is Table III's winner (pan 90, tilt 30). Both are rendered
+  by :func:`vpopt.scene.contact_sheet.render_views` in the report's own scene, so what
+  is shown is what the agent saw, at a larger size.
 """
 
 from __future__ import annotations
 
+import logging
 from pathlib import Path
 from typing import Any
 
@@ -23,15 +27,20 @@ import pandas as pd
 from matplotlib.figure import Figure
 
 from vpopt.report.analysis import Analysis
-from vpopt.report.plane import Surface
+from vpopt.report.data import ReportData
+from vpopt.report.paper import PAPER_BEST
+from vpopt.report.plane import Surface, recommendation
 from vpopt.report.provenance import Provenance
+from vpopt.scene.viewpoint import DEFAULT_RADIUS, Viewpoint
 
 FOOTER_PT = 6.5
+RENDER_SIZE = 256
+log = logging.getLogger("vpopt.report")
 
 
 def finish(fig: Figure, prov: Provenance, title: str = "") -> Figure:
     """Add the provenance footer (and a title), then lay the figure out around it."""
-    footer = prov.footer(width=int(fig.get_figwidth() * 22))
+    footer = prov.footer(width=int(fig.get_figwidth() * 16))
     lines = footer.count("\n") + 1
     bottom = (lines * FOOTER_PT * 1.5 / 72 + 0.08) / fig.get_figheight()
     fig.text(0.01, 0.01, footer, fontsize=FOOTER_PT, va="bottom", ha="left", color="0.3")
@@ -59,9 +68,34 @@ def _colors(keys: list[str]) -> dict[str, Any]:
     return {k: cmap(i % 10) for i, k in enumerate(keys)}
 
 
+def grid_heatmap_figure(a: Analysis, prov: Provenance) -> Figure:
+    """A grid's mean scores as Table III lays them out: pan across, tilt down."""
+    fig = Figure(figsize=(1.9 * len(a.thetas) + 2.4, 1.2 * len(a.phis) + 1.9))
+    ax = fig.add_subplot()
+    m = np.full((len(a.phis), len(a.thetas)), np.nan)
+    for c in a.cells.to_dict(orient="records"):
+        i, j = a.phis.index(c["phi"]), a.thetas.index(c["theta"])
+        m[i, j] = c["estimate"] if c["n"] > 0 else np.nan
+        text = "not run" if c["n"] == 0 else (
+            f"{(c.get('label') or '') + ': ' if c.get('label') else ''}{c['estimate']:.3f}\n"
+            f"[{c.get('low', np.nan):.2f}, {c.get('high', np.nan):.2f}] n={c['n']}")
+        ax.text(j, i, text, ha="center", va="center", fontsize=7,
+                fontweight="bold" if c["best_tilt"] else "normal",
+                bbox={"facecolor": "white", "alpha": 0.7, "lw": 0})
+    im = ax.imshow(m, cmap="viridis", aspect="auto")
+    fig.colorbar(im, ax=ax, label="mean score over seeds")
+    ax.set_xticks(range(len(a.thetas)), [f"θ = {t:g}°" for t in a.thetas])
+    ax.set_yticks(range(len(a.phis)), [f"φ = {p:g}°" for p in a.phis])
+    ax.set_xlabel("pan")
+    ax.set_ylabel("tilt")
+    return finish(fig, prov, "Mean score over the grid (bold: the better tilt per pan)")
+
+
 def plane_figure(a: Analysis, prov: Provenance, surface: Surface | None = None,
                  recommended: tuple[float, float, float] | None = None) -> Figure:
-    """Mean score over pan (x, [0, 360), periodic) and tilt (y)."""
+    """Mean score over pan (x, [0, 360), periodic) and tilt (y); a grid's heatmap."""
+    if surface is None and not a.cells.empty and recommended is None:
+        return grid_heatmap_figure(a, prov)
     fig = Figure(figsize=(8.0, 4.6))
     ax = fig.add_subplot()
     vp = a.viewpoints
@@ -72,29 +106,23 @@ def plane_figure(a: Analysis, prov: Provenance, surface: Surface | None = None,
                    edgecolors="black", linewidths=0.5, label="evaluated trials")
         ax.set_title(surface.note, fontsize=8)
     else:
-        sc = ax.scatter(vp["theta"], vp["phi"], c=vp["estimate"], cmap="viridis", s=260,
-                        edgecolors="black", marker="s")
+        sc = ax.scatter(vp["theta"], vp["phi"], c=vp["estimate"], cmap="viridis", s=40,
+                        edgecolors="black")
         fig.colorbar(sc, ax=ax, label="mean score over seeds")
-        for r in vp.itertuples():
-            ax.annotate(f"{r.label + ': ' if r.label else ''}{r.estimate:.2f}\nn={r.n}",
-                        (r.theta, r.phi), textcoords="offset points", xytext=(0, 14),
-                        ha="center", fontsize=7)
-        ax.set_title("mean score of each evaluated viewpoint (no model: a fixed grid)",
-                     fontsize=8)
+        ax.set_title("mean score of each evaluated viewpoint", fontsize=8)
     paper = vp[vp["label"] != ""]
     for r in paper.itertuples():
         ax.annotate(r.label, (r.theta, r.phi), fontsize=8, color="red", ha="right",
-                    xytext=(-7, -3), textcoords="offset points")
+                    xytext=(-5, 3), textcoords="offset points")
     if recommended is not None:
         ax.scatter([recommended[0]], [recommended[1]], marker="*", s=260, c="red",
                    edgecolors="white", label="recommended", zorder=5)
     ax.set_xlim(0, 360)
     ax.set_xticks(np.arange(0, 361, 45))
-    top = max(90.0, float(vp["phi"].max()) + 5)
-    ax.set_ylim(0, min(top, 92.0))
+    ax.set_ylim(0, 90)
     ax.set_xlabel("pan θ [°] (periodic: 360 = 0)")
     ax.set_ylabel("tilt φ [°]")
-    if surface is not None or recommended is not None:
+    if ax.get_legend_handles_labels()[0]:
         ax.legend(loc="upper right", fontsize=7)
     return finish(fig, prov)
 
@@ -189,3 +217,53 @@ def views_figure(images: list[np.ndarray], labels: list[str], prov: Provenance) 
         ax.set_title(label, fontsize=8)
         ax.axis("off")
     return finish(fig, prov, "Camera views: recommended and the paper's best")
+
+
+# --- camera views --------------------------------------------------------------
+
+
+def view_targets(data: ReportData, a: Analysis) -> list[tuple[str, Viewpoint]]:
+    """``(label, viewpoint)`` of the recommended and the paper's best viewpoints."""
+    rec = recommendation(data)
+    best = a.best
+    radius = DEFAULT_RADIUS
+    if rec is not None:
+        ours = Viewpoint(*rec)
+        what = "recommended (study)"
+    elif best is not None:
+        radius = float(best["radius"]) if np.isfinite(best.get("radius", np.nan)) else radius
+        ours = Viewpoint(best["theta"], best["phi"], radius)
+        what = f"best mean score (n={int(best['n'])})"
+    else:
+        return []
+    paper = Viewpoint(PAPER_BEST[0], PAPER_BEST[1], ours.radius)
+    same = abs(ours.angular_distance(paper)) < 1e-6
+    return [(f"ours, {what}:\nθ={ours.theta:.1f}° φ={ours.phi:.1f}°", ours),
+            (f"paper's best (Table III){' = ours' if same else ''}:\n"
+             f"θ={paper.theta:g}° φ={paper.phi:g}°", paper)]
+
+
+def _scene(data: ReportData) -> Any:
+    from vpopt.scene.config import SceneConfig
+
+    values = data.config().get("scene")
+    try:
+        return SceneConfig.from_dict(values) if values else SceneConfig()
+    except (TypeError, ValueError):
+        return SceneConfig()
+
+
+def render_targets(data: ReportData, a: Analysis) -> tuple[list[np.ndarray], list[str]]:
+    """The rendered images and their labels (empty if the scene cannot be rendered)."""
+    targets = view_targets(data, a)
+    if not targets:
+        return [], []
+    try:
+        from vpopt.scene.contact_sheet import render_views
+
+        images = render_views([vp for _, vp in targets], _scene(data), RENDER_SIZE)
+    except Exception as exc:  # noqa: BLE001 - a missing renderer must not sink the report
+        log.warning("report %s: views not rendered (%s: %s)", data.name,
+                    type(exc).__name__, exc)
+        return [], []
+    return images, [label for label, _ in targets]

@@ -53,9 +53,10 @@ class Provenance:
     def seeds_text(self) -> str:
         shown = ", ".join(str(s) for s in self.seeds[:8])
         more = f", ... ({len(self.seeds)} in all)" if len(self.seeds) > 8 else ""
-        per = f"{self.seeds_per_viewpoint} per viewpoint" if self.seeds_per_viewpoint else ""
         listed = f"seeds {shown}{more}" if shown else "seeds unknown"
-        return f"{per}: {listed}" if per else listed
+        if not self.seeds_per_viewpoint:
+            return listed
+        return f"{self.seeds_per_viewpoint} per viewpoint ({listed})"
 
     def machine_text(self) -> str:
         m = self.machine
@@ -67,6 +68,12 @@ class Provenance:
 
     def versions_text(self) -> str:
         return ", ".join(f"{k} {self.versions[k]}" for k in KEY_PACKAGES if k in self.versions)
+
+    def stamp(self) -> str:
+        """One short line for under a table: budget, seeds per viewpoint, machine."""
+        per = f"{self.seeds_per_viewpoint} seeds per viewpoint" if self.seeds_per_viewpoint \
+            else f"{len(self.seeds)} seeds"
+        return f"Budget {self.budget}; {per}; {self.machine_text()}."
 
     def footer(self, width: int = 150) -> str:
         """Two or three short lines for the bottom of a plot."""

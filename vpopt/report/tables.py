@@ -33,6 +33,7 @@ class Table:
     caption: str = ""
     note: str = ""
     align: str = field(default="")  # one of l/r/c per column, for LaTeX
+    ours: bool = True  # False for the paper's own table: no budget/seeds/machine stamp
 
 
 def num(x: Any, digits: int = 3) -> str:
@@ -92,7 +93,7 @@ def table3_paper() -> Table:
         rows.append(line)
     return Table(["", "θ = 0°", "θ = 45°", "θ = 90°"], rows,
                  caption="Table III (paper): top-25% mean reward, the paper's reward scale",
-                 align="lccc")
+                 align="lccc", ours=False)
 
 
 def _ranks(values: list[float]) -> list[str]:

@@ -11,7 +11,7 @@ below, which are also the ``--help`` of the dataclasses)::
     root_seed = 0
     warm_start = true                      # enqueue the paper's six viewpoints first
     [search]   pan = [0, 360]  tilt = [10, 85]  radius = 1.6      (SearchSpace)
-    [sampler]  name = "sphere-gp"  n_startup_trials = 8           (SamplerConfig)
+    [sampler]  name = "sphere-gp"  n_startup_trials = 10          (SamplerConfig)
     [budget]   preset = "quick"  generations = 200                (Budget field overrides)
     [scene]    visual_detail = "simplified"                       (SceneConfig fields)
     [storage]  url = "postgresql://..."                           (StorageConfig)
@@ -40,6 +40,7 @@ from vpopt.scene.viewpoint import PAPER_GRID
 from vpopt.search.space import SearchSpace
 
 SAMPLER_NAMES = ("sphere-gp", "tpe", "gp", "qmc", "random", "grid")
+CONFIRM_TESTS = ("paired", "welch", "mannwhitney", "permutation")  # vpopt.stats.TESTS
 BASELINES = ("best-grid", "none") + tuple(label for label, _, _ in PAPER_GRID)
 _NAME = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.-]*$")
 _OBJECTIVE = re.compile(r"^[A-Za-z_][\w.]*:[A-Za-z_]\w*$")
@@ -57,12 +58,12 @@ class SamplerConfig:
     name: str = doc(f"search strategy: {', '.join(SAMPLER_NAMES)}", default="sphere-gp")
     n_startup_trials: int = doc(
         "complete trials (warm-start points included) before the model takes over "
-        "(sphere-gp, tpe, gp)", default=8)
+        "(sphere-gp, tpe, gp)", default=10)
     n_candidates: int = doc("sphere-gp: Sobol candidate points per proposal", default=1024)
     acquisition: str = doc(
-        "sphere-gp: ei (expected improvement over the best posterior mean) or ucb",
-        default="ei")
-    ucb_beta: float = doc("sphere-gp: exploration weight of ucb (mean + beta * sd)", default=2.0)
+        "sphere-gp: ucb (posterior mean + ucb_beta * latent sd) or ei (expected "
+        "improvement over the best posterior mean)", default="ucb")
+    ucb_beta: float = doc("sphere-gp: exploration weight of ucb (mean + beta * sd)", default=3.0)
     explore_every: int = doc(
         "sphere-gp: every k-th trial goes where the model is least certain (0: never)",
         default=4)
@@ -74,8 +75,8 @@ class SamplerConfig:
                  f"sampler.n_startup_trials must be >= 0, got {self.n_startup_trials!r}")
         _require(16 <= self.n_candidates <= 65536,
                  f"sampler.n_candidates must be in [16, 65536], got {self.n_candidates!r}")
-        _require(self.acquisition in ("ei", "ucb", "ts"),
-                 f"sampler.acquisition must be 'ei', 'ucb' or 'ts', got {self.acquisition!r}")
+        _require(self.acquisition in ("ucb", "ei"),
+                 f"sampler.acquisition must be 'ucb' or 'ei', got {self.acquisition!r}")
         _require(self.ucb_beta >= 0, f"sampler.ucb_beta must be >= 0, got {self.ucb_beta!r}")
         _require(self.explore_every >= 0,
                  f"sampler.explore_every must be >= 0, got {self.explore_every!r}")
@@ -114,7 +115,10 @@ class ConfirmConfig:
     baseline: str = doc(
         "what each candidate is tested against: best-grid (the paper viewpoint with the "
         "highest posterior mean), a..f (that paper viewpoint) or none", default="best-grid")
-    test: str = doc("vpopt.stats.compare test of candidate vs baseline", default="welch")
+    test: str = doc(
+        "vpopt.stats.compare test of candidate vs baseline: paired (runs matched by seed, "
+        "valid because every viewpoint gets the same seeds), welch, mannwhitney, "
+        "permutation", default="paired")
     alpha: float = doc("significance level of the test", default=0.05)
     confidence: float = doc("confidence level of the reported intervals", default=0.95)
 
@@ -126,6 +130,8 @@ class ConfirmConfig:
                  f"confirm.min_separation must be in [0, 90] degrees, got {self.min_separation!r}")
         _require(self.baseline in BASELINES,
                  f"confirm.baseline must be one of {', '.join(BASELINES)}, got {self.baseline!r}")
+        _require(self.test in CONFIRM_TESTS,
+                 f"confirm.test must be one of {', '.join(CONFIRM_TESTS)}, got {self.test!r}")
         _require(0 < self.alpha < 1, f"confirm.alpha must be in (0, 1), got {self.alpha!r}")
         _require(0 < self.confidence < 1,
                  f"confirm.confidence must be in (0, 1), got {self.confidence!r}")
@@ -232,7 +238,9 @@ def _build(cls: type, section: str, values: dict[str, Any]) -> Any:
     try:
         return replace_checked(cls(), values)
     except ValueError as exc:
-        raise ValueError(f"[{section}] {exc}") from None
+        text = str(exc)
+        raise ValueError(text if text.startswith(f"{section}.") else f"[{section}] {text}"
+                         ) from None
 
 
 def _budget(values: dict[str, Any]) -> Budget:
@@ -249,8 +257,10 @@ def from_dict(data: dict[str, Any], *, default_name: str = "study") -> StudyConf
     data = dict(data)
     tables = {key: _table(data, key, _SHORTHAND.get(key)) for key in _TABLES}
     data.setdefault("name", default_name)
-    for key in ("source_text", "source_path"):
-        _require(key not in data, f"unknown StudyConfig key {key!r} (set by the loader)")
+    allowed = sorted({f.name for f in dataclasses.fields(StudyConfig)}
+                     - {"source_text", "source_path"})
+    for key in data:
+        _require(key in allowed, f"unknown study key {key!r}; allowed: {', '.join(allowed)}")
     nested = {
         "search": _build(SearchSpace, "search", tables["search"]),
         "sampler": _build(SamplerConfig, "sampler", tables["sampler"]),
@@ -302,9 +312,11 @@ def load_study(path: str | Path, overrides: dict[str, Any] | None = None) -> Stu
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise ValueError(f"study file {str(path)!r} is not valid TOML: {exc}") from None
-    data = apply_overrides(data, overrides or {})
+    given = {k: v for k, v in (overrides or {}).items() if v is not None}
+    data = apply_overrides(data, given)
     try:
         config = from_dict(data, default_name=path.stem)
     except ValueError as exc:
-        raise ValueError(f"study file {str(path)!r}: {exc}") from None
+        where = f"study file {str(path)!r}" + (" with command-line flags" if given else "")
+        raise ValueError(f"{where}: {exc}") from None
     return dataclasses.replace(config, source_text=text, source_path=str(path))

@@ -119,18 +119,6 @@ class SphereGP:
         latent_var = np.maximum(sd**2 - self.noise_variance, 1e-12)
         return self._mean + self._scale * mean, self._scale * np.sqrt(latent_var)
 
-    def sample(self, points: np.ndarray, rng: np.random.Generator) -> np.ndarray:
-        """One joint draw of the latent function at ``points`` (Thompson sampling)."""
-        gp = self._require()
-        with threadpool_limits(1):
-            mean, cov = gp.predict(self.zone.features(points), return_cov=True)
-        cov = cov - self.noise_variance * np.eye(len(cov))
-        # Eigen-decomposition rather than Cholesky: the latent covariance of nearby
-        # candidates is numerically singular.
-        vals, vecs = np.linalg.eigh(cov)
-        draw = vecs @ (np.sqrt(np.clip(vals, 0.0, None)) * rng.standard_normal(len(vals)))
-        return self._mean + self._scale * (mean + draw)
-
     @property
     def noise_variance(self) -> float:
         """Learned white-noise variance in standardised units."""

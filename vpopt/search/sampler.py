@@ -11,19 +11,20 @@ One proposal:
    ``trial.number`` of the zone's scrambled Sobol sequence (area-uniform on the sphere).
    Indexing by trial number, not by a counter, keeps workers that share a study from
    proposing the same point.
-2. Otherwise fit the GP to the complete trials, condition it on trials still running
-   elsewhere (kriging believer: they are "observed" at their posterior mean), and score
-   candidates by the acquisition: expected improvement over the best posterior mean at
-   the evaluated points (``"ei"``, suited to noisy values because it never chases a lucky
-   observation), or ``mean + ucb_beta * sd`` (``"ucb"``). Candidates are
-   ``n_candidates`` Sobol points of the zone plus Gaussian perturbations of the three
-   best points by posterior mean; the winner is refined by a second, tighter round of
-   perturbations.
+2. Otherwise fit the GP to the complete trials (MAP hyperparameters, learned noise),
+   condition it on trials still running elsewhere (kriging believer: they are
+   "observed" at their posterior mean, so concurrent workers spread out), and maximise
+   the acquisition over ``n_candidates`` Sobol points of the zone plus Gaussian
+   perturbations of the three best points by posterior mean; the winner is refined by a
+   second, tighter round of perturbations. Acquisitions, both on the *latent* (noise-
+   free) posterior so a lucky observation is not chased: ``"ucb"`` (default),
+   ``mean + ucb_beta * sd``; ``"ei"``, expected improvement over the best posterior
+   mean at the evaluated points.
 3. Every ``explore_every``-th trial (by number) instead goes to the candidate with the
-   largest posterior sd. A GP fitted to a broad hill is confident about everything it
-   has not seen, so without these points EI never finds a narrow optimum elsewhere
-   (measured in ``benchmarks/bench_search.py``); they also sharpen the model the
-   recommendation is read from.
+   largest posterior sd. A GP fitted to one hill is confident about everything it has
+   not seen; without these points the search can sit on a secondary hill for 40 trials
+   (measured: ``benchmarks/bench_search.py``, ``docs/search.md``). They also sharpen the
+   model the recommendation is read from.
 """
 
 from __future__ import annotations
@@ -41,7 +42,7 @@ from scipy.stats import norm
 from vpopt.search.gp import SphereGP
 from vpopt.search.space import PAN, RADIUS, TILT, Zone
 
-ACQUISITIONS = ("ei", "ucb", "ts")
+ACQUISITIONS = ("ucb", "ei")
 
 
 class SphereGPSampler(BaseSampler):
@@ -51,7 +52,7 @@ class SphereGPSampler(BaseSampler):
         seed: base seed. ``None`` draws one from the OS.
         n_startup_trials: complete trials before the GP takes over (space-filling first).
         n_candidates: Sobol candidates per proposal (a power of two is best).
-        acquisition: ``"ei"`` or ``"ucb"``.
+        acquisition: ``"ucb"`` or ``"ei"``.
         ucb_beta: exploration weight of ``"ucb"``.
         explore_every: every k-th trial maximises the posterior sd (0: never).
 
@@ -73,9 +74,9 @@ class SphereGPSampler(BaseSampler):
     :meth:`sample_independent`, coordinate by coordinate from the same Sobol point.
     """
 
-    def __init__(self, *, seed: int | None = None, n_startup_trials: int = 8,
-                 n_candidates: int = 1024, acquisition: str = "ei",
-                 ucb_beta: float = 2.0, explore_every: int = 4) -> None:
+    def __init__(self, *, seed: int | None = None, n_startup_trials: int = 10,
+                 n_candidates: int = 1024, acquisition: str = "ucb",
+                 ucb_beta: float = 3.0, explore_every: int = 4) -> None:
         if acquisition not in ACQUISITIONS:
             raise ValueError(f"acquisition must be one of {ACQUISITIONS}, got {acquisition!r}")
         self._seed = int(np.random.SeedSequence(seed).generate_state(1)[0])
@@ -143,8 +144,6 @@ class SphereGPSampler(BaseSampler):
         ])
         k = self._explore_every
         kind = "sd" if k > 0 and number % k == k - 1 else self._acquisition
-        if kind == "ts":
-            return cands[int(np.argmax(model.sample(cands, rng)))]
         first = cands[int(np.argmax(self._score(model, cands, best, kind)))]
         local = np.vstack([first[None, :], zone.perturb(first, 1.0, 64, rng),
                            zone.perturb(first, 3.0, 64, rng)])

@@ -71,9 +71,12 @@ def _open_study(config: StudyConfig, handle: StorageHandle,
 
 def _check_identity(study: optuna.Study, config: StudyConfig) -> None:
     want = json.loads(json.dumps(config.identity()))
+    # Trials first: the creator stores the identity before any trial exists, so a study
+    # with trials but no identity was not made by vpopt (not a race with its creator).
+    has_trials = bool(study.get_trials(deepcopy=False))
     have = study.user_attrs.get(IDENTITY_ATTR)
     if have is None:
-        if study.get_trials(deepcopy=False):
+        if has_trials:
             raise ValueError(f"study {config.name!r} exists in the storage but was not made "
                              "by vpopt study; choose another name")
         study.set_user_attr(IDENTITY_ATTR, want)

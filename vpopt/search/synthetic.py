@@ -22,8 +22,8 @@ Landscapes (``LANDSCAPES``; the expected score is an increasing function of
 :meth:`Landscape.expected`, so argmax and regret are those of ``expected``):
 
 - ``wrapped_peak``: optimum at pan 350, tilt 38 (width 20 degrees), so its basin
-  straddles the pan wrap at 0/360; a lower second hill at pan 150, tilt 30. The nearest
-  paper viewpoints (a, d) are 10-12 degrees away.
+  straddles the pan wrap at 0/360; a low second hill (0.3 of its height) at pan 150,
+  tilt 30. The nearest paper viewpoints (a, d) are 10-12 degrees away.
 - ``narrow_peak``: a narrow optimum (width 9 degrees) at pan 210, tilt 45 beside a broad,
   lower hill around pan 60, tilt 25, which is what the paper's grid sees.
 """
@@ -92,7 +92,7 @@ class Landscape:
 
 LANDSCAPES: dict[str, Landscape] = {
     "wrapped_peak": Landscape("wrapped_peak", ((350.0, 38.0, 20.0, 1.0),
-                                               (150.0, 30.0, 35.0, 0.5))),
+                                               (150.0, 30.0, 35.0, 0.3))),
     "narrow_peak": Landscape("narrow_peak", ((210.0, 45.0, 9.0, 1.0),
                                              (60.0, 25.0, 50.0, 0.55))),
 }

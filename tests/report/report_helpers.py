@@ -1,0 +1,34 @@
+"""Helpers shared by the report tests (a module of its own: every test folder has a
+``conftest``, so ``from conftest import ...`` would be ambiguous)."""
+
+from __future__ import annotations
+
+import hashlib
+import textwrap
+from pathlib import Path
+
+REPO = Path(__file__).resolve().parents[2]
+SMOKE_GRID = REPO / "studies" / "table3-smoke.toml"
+
+
+def digest(path: Path) -> str:
+    return hashlib.sha256(path.read_bytes()).hexdigest()
+
+
+def write_grid(path: Path, body: str = "", *, name: str = "syn",
+               objective: str = "vpopt.search.synthetic:wrapped_peak", seeds: int = 4,
+               grid: str = "thetas = [0, 45, 90]\nphis = [30, 45]",
+               runs_dir: Path | None = None, reports_dir: Path | None = None) -> Path:
+    """A grid file with the synthetic objective, the smoke budget and ``n_jobs = 1``."""
+    runs_dir = runs_dir or path.parent / "runs"
+    reports_dir = reports_dir or path.parent / "reports"
+    text = textwrap.dedent(f"""\
+        name = "{name}"
+        objective = "{objective}"
+        seeds = {seeds}
+        n_jobs = 1
+        runs_dir = "{runs_dir}"
+        reports_dir = "{reports_dir}"
+        """) + body + f"\n[grid]\n{grid}\n\n[budget]\npreset = \"smoke\"\n"
+    path.write_text(text)
+    return path

@@ -1,0 +1,162 @@
+"""Report statistics and layout on synthetic runs: Table III, tests, claims, formats."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pandas as pd
+import pytest
+from report_helpers import REPO
+
+from vpopt import stats
+from vpopt.cli import main
+from vpopt.report.analysis import _seeds, analyse
+from vpopt.report.data import load_report
+from vpopt.report.paper import PAPER_TABLE3
+from vpopt.search.tables import RUN_COLUMNS
+
+
+def runs_table(values: dict[tuple[float, float], float], seeds: int = 4, sd: float = 0.01,
+               seed: int = 0) -> pd.DataFrame:
+    """A grid runs table whose viewpoint means are ``values`` (plus tiny noise)."""
+    rng = np.random.default_rng(seed)
+    rows = []
+    for (theta, phi), value in values.items():
+        for i in range(seeds):
+            row = dict.fromkeys(RUN_COLUMNS, "")
+            row.update(study="t", stage="grid", theta=theta, phi=phi, radius=1.8, seed=100 + i,
+                       seed_index=i, score=value + rng.normal(0, sd), budget="smoke")
+            rows.append(row)
+    return pd.DataFrame(rows, columns=RUN_COLUMNS)
+
+
+def report_of(tmp_path, runs: pd.DataFrame):
+    d = tmp_path / "reports" / "t"
+    d.mkdir(parents=True)
+    runs.to_csv(d / "runs.csv", index=False)
+    return analyse(load_report(d))
+
+
+def test_table_cells_are_the_stats_estimates(synthetic_grid):
+    d = synthetic_grid["report_dir"]
+    summary = stats.summarize(pd.read_csv(d / "runs.csv")).set_index("key")
+    cells = pd.read_csv(d / "table3.csv").set_index("key")
+    views = pd.read_csv(d / "viewpoints.csv").set_index("key")
+    assert len(cells) == 6 and len(views) == 6
+    for frame in (cells, views):
+        got = frame.loc[summary.index]
+        np.testing.assert_allclose(got["estimate"], summary["mean"], rtol=0, atol=1e-12)
+        np.testing.assert_allclose(got["low"], summary["low"], rtol=0, atol=1e-12)
+        np.testing.assert_allclose(got["high"], summary["high"], rtol=0, atol=1e-12)
+        assert (got["n"] == summary["n"]).all()
+    for _, col in cells.groupby("theta"):  # bold = the better tilt in each pan column
+        assert col["best_tilt"].sum() == 1 and col.loc[col["best_tilt"], "estimate"].iloc[0] \
+            == col["estimate"].max()
+    paper = {(r.theta, r.phi): r.paper for r in cells.itertuples()}
+    assert paper == PAPER_TABLE3
+
+
+def test_comparisons_are_the_paper_pairs_holm_corrected(synthetic_grid):
+    d = synthetic_grid["report_dir"]
+    comps = pd.read_csv(d / "comparisons.csv")
+    assert list(comps["question"]) == [
+        "tilt 30° vs 45° at pan 0°", "tilt 30° vs 45° at pan 45°", "tilt 30° vs 45° at pan 90°",
+        "pan 0° vs 45° at tilt 30°", "pan 0° vs 90° at tilt 30°", "pan 45° vs 90° at tilt 30°",
+        "pan 0° vs 45° at tilt 45°", "pan 0° vs 90° at tilt 45°", "pan 45° vs 90° at tilt 45°"]
+    pairs = list(zip(comps["a"], comps["b"], strict=True))
+    redo = stats.pairwise(pd.read_csv(d / "runs.csv"), pairs=pairs)
+    np.testing.assert_allclose(comps["p_adjusted"], redo["p_adjusted"], atol=1e-12)
+    assert set(comps["correction"]) == {"holm"} and set(comps["test"]) == {"welch"}
+    for col in ("statistic", "p_value", "hedges_g", "hedges_g_low", "hedges_g_high",
+                "difference_low", "difference_high", "power", "seeds_needed", "power_note"):
+        assert comps[col].notna().all(), col
+    for row in comps.itertuples():
+        expected = stats.seeds_needed(row.difference_estimate, row.pooled_sd,
+                                      alpha=row.planning_alpha)
+        assert row.seeds_needed == expected
+
+
+def test_seed_search_matches_the_stats_layer():
+    for d in (2.0, 0.7, 0.3):
+        assert _seeds(d, 1.0, 0.01, 0.8) == stats.seeds_needed(d, 1.0, alpha=0.01)
+    assert _seeds(0.0, 1.0, 0.05, 0.8) is None and _seeds(1e-4, 1.0, 0.05, 0.8) is None
+
+
+def test_claims_agree_when_the_runs_follow_the_paper(tmp_path):
+    a = report_of(tmp_path, runs_table(PAPER_TABLE3))
+    claims = a.claims.set_index("scope")
+    assert claims["agrees"].tolist() == [True] * 6
+    for scope in ("pan 0°", "pan 45°", "pan 90°", "all pans", "tilt 30°"):
+        assert claims.loc[scope, "significant"] is True, scope
+    assert claims.loc["tilt 45°", "significant"] is None  # smallness is not a p-value claim
+    assert "3 of 3 pan pairs at tilt 45° differ significantly" in claims.loc["tilt 45°", "ours"]
+
+
+def test_claims_disagree_when_the_tilts_are_reversed(tmp_path):
+    flipped = {(t, 75 - p): v for (t, p), v in PAPER_TABLE3.items()}  # 30 <-> 45
+    claims = report_of(tmp_path, runs_table(flipped)).claims.set_index("scope")
+    for scope in ("pan 0°", "pan 45°", "pan 90°", "all pans"):
+        assert claims.loc[scope, "agrees"] is False, scope
+        assert claims.loc[scope, "significant"] is False, scope
+    assert claims.loc["all pans", "verdict"] == "disagrees in direction"
+    assert claims.loc["tilt 30°", "agrees"] is True  # pan 90 still wins the (new) tilt 30
+    assert claims.loc["tilt 45°", "agrees"] is False  # now the wide spread is at tilt 45
+
+
+def test_partial_grid_marks_claims_untestable(tmp_path):
+    part = {k: v for k, v in PAPER_TABLE3.items() if k[0] == 90.0}
+    a = report_of(tmp_path, runs_table(part, sd=0.2))
+    claims = a.claims.set_index("scope")
+    assert claims.loc["pan 90°", "agrees"] is True
+    assert claims.loc["pan 0°", "agrees"] is None and claims.loc["tilt 30°", "agrees"] is None
+    assert claims.loc["all pans", "agrees"] is None
+    assert len(a.comparisons) == 1
+
+
+def test_exports_and_format_selection(synthetic_grid, tmp_path):
+    d = synthetic_grid["report_dir"]
+    doc = json.loads((d / "viewpoints.json").read_text())  # strict JSON: no NaN
+    assert doc["kind"] == "grid" and len(doc["viewpoints"]) == 6
+    first = doc["viewpoints"][0]
+    for key in ("estimate", "low", "high", "method", "n", "seeds", "key", "theta", "phi"):
+        assert key in first
+    assert len(first["seeds"]) == 4 and all(isinstance(s, int) for s in first["seeds"])
+    assert doc["provenance"]["budget"] == "smoke"
+    tex = (d / "table.tex").read_text()
+    assert r"\textbf{" in tex and r"\begin{tabular}" in tex and "Budget smoke" in tex
+    md = (d / "summary.md").read_text()
+    for text in ("Table III", "-3.52", "Agreement with the paper", "holm", "seeds needed",
+                 "normalised", "budget: smoke", "plots/curves_all.png"):
+        assert text in md, text
+    copy = tmp_path / "copy"
+    copy.mkdir()
+    (copy / "runs.csv").write_bytes((d / "runs.csv").read_bytes())
+    assert main(["report", str(copy), "--format", "csv", "--no-plots"]) == 0
+    assert sorted(p.name for p in copy.iterdir()) == [
+        "agreement.csv", "comparisons.csv", "runs.csv", "table3.csv", "viewpoints.csv"]
+
+
+def test_report_cli_errors(tmp_path, capsys):
+    assert main(["report", str(tmp_path / "nope")]) == 2
+    assert "does not exist" in capsys.readouterr().err
+    assert main(["report", str(tmp_path)]) == 2
+    assert "no runs.csv" in capsys.readouterr().err
+    assert main(["report", str(tmp_path), "--format", "docx"]) == 2
+    assert "docx" in capsys.readouterr().err
+
+
+def test_study_report(tmp_path, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    study = REPO / "tests" / "search" / "synthetic.toml"
+    if not study.exists():
+        pytest.skip("the search layer's synthetic study file is not there")
+    assert main(["study", str(study), "--no-progress", "--n-trials", "10"]) == 0
+    assert main(["report", "reports/synthetic", "--no-renders"]) == 0
+    d = tmp_path / "reports" / "synthetic"
+    md = (d / "summary.md").read_text()
+    assert "optuna-dashboard sqlite:///reports/synthetic/study.db" in md
+    assert "The study recommends" in md
+    comps = pd.read_csv(d / "comparisons.csv")
+    assert {"grid", "study"} <= set(comps["family"])
+    assert (d / "plots" / "plane.png").exists() and (d / "plots" / "plane.svg").exists()

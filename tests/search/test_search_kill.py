@@ -1,0 +1,48 @@
+"""A study killed with SIGKILL mid-trial resumes to exactly N trials, no row lost or doubled."""
+
+from __future__ import annotations
+
+import time
+
+import pandas as pd
+from search_helpers import calls, popen_cli, run_cli, snapshot, sqlite_url, write_study
+
+
+def _lines(path):
+    return path.read_text().splitlines() if path.exists() else []
+
+
+def test_sigkill_mid_trial_then_rerun(tmp_path):
+    path = write_study(tmp_path, objective="vpopt.search.synthetic:sleepy_wrapped_peak",
+                       n_trials=4, warm_start=False, confirm__n_candidates=0,
+                       sampler__n_startup_trials=2)
+    log = tmp_path / "runs" / "synthetic"
+    proc = popen_cli(str(path), cwd=tmp_path, VPOPT_SYNTHETIC_SLEEP="0.5")
+    deadline = time.monotonic() + 60
+    # Kill once one trial is complete and the next one is half-way (its first seed done,
+    # its second started): its finished seed must not be recomputed by the rerun.
+    while time.monotonic() < deadline and proc.poll() is None:
+        if len(_lines(log / "calls.log")) >= 3 and len(_lines(log / "started.log")) >= 4:
+            break
+        time.sleep(0.02)
+    assert proc.poll() is None, proc.communicate()
+    proc.kill()
+    proc.wait(timeout=10)
+    url = sqlite_url(tmp_path)
+    killed = [t for t in snapshot(url, "synthetic") if t[1] == "RUNNING"]
+    assert len(killed) == 1, snapshot(url, "synthetic")
+
+    rerun = run_cli(str(path), cwd=tmp_path, VPOPT_SYNTHETIC_SLEEP="0.01")
+    assert rerun.returncode == 0, rerun.stderr
+    trials = snapshot(url, "synthetic")
+    states = [t[1] for t in trials]
+    assert states.count("COMPLETE") == 4 and states.count("RUNNING") == 0
+    assert trials[killed[0][0]][1] == "FAIL"
+    retried = [t for t in trials if t[2] == killed[0][2] and t[1] == "COMPLETE"]
+    assert len(retried) == 1  # the killed viewpoint was re-queued and finished once
+    runs = pd.read_csv(tmp_path / "reports" / "synthetic" / "runs.csv")
+    assert len(runs) == 4 * 2
+    assert not runs.duplicated(["trial", "seed"]).any()
+    assert set(runs.trial) == {t[0] for t in trials if t[1] == "COMPLETE"}
+    done = calls(tmp_path)
+    assert len(done) == len(set(done)) == 8  # no run computed twice, none lost

@@ -1,0 +1,150 @@
+"""Sphere geometry, the sphere GP, SphereGPSampler and the posterior-mean recommendation."""
+
+from __future__ import annotations
+
+import warnings
+
+import numpy as np
+import optuna
+import pytest
+
+from vpopt.scene.viewpoint import Viewpoint
+from vpopt.search.gp import SphereGP, recommend
+from vpopt.search.sampler import SphereGPSampler
+from vpopt.search.space import SearchSpace, Zone, angular_distance
+from vpopt.search.synthetic import LANDSCAPES, simulate
+
+optuna.logging.set_verbosity(optuna.logging.WARNING)
+ZONE = SearchSpace().zone()
+
+
+def test_qmc_points_cover_the_zone_evenly():
+    pts = ZONE.qmc(1024, seed=3)
+    assert pts[:, 0].min() >= 0 and pts[:, 0].max() < 360
+    assert pts[:, 1].min() >= 10 and pts[:, 1].max() <= 85
+    # Area-uniform: sin(tilt) is uniform, so its mean is the midpoint of its range.
+    lo, hi = np.sin(np.radians([10, 85]))
+    assert np.mean(np.sin(np.radians(pts[:, 1]))) == pytest.approx((lo + hi) / 2, abs=0.01)
+    assert np.array_equal(ZONE.qmc(1024, seed=3), pts)
+    assert np.array_equal(ZONE.qmc_point(5, seed=3), pts[5])
+
+
+def test_pan_wraps_in_features_and_clipping():
+    f = ZONE.features(np.array([[359.0, 30.0, 1.8], [1.0, 30.0, 1.8], [180.0, 30.0, 1.8]]))
+    assert np.linalg.norm(f[0] - f[1]) < 0.05 < np.linalg.norm(f[0] - f[2])
+    assert ZONE.clip(np.array([[365.0, 5.0, 1.8]]))[0].tolist() == pytest.approx([5, 10, 1.8])
+    line = Zone((-60.0, 60.0), (10.0, 85.0), (1.8, 1.8))
+    assert not line.periodic
+    assert line.clip(np.array([[90.0, 30.0, 1.8]]))[0, 0] == 60.0
+    assert line.to_pan(350.0) == -10.0 and line.to_pan(180.0) is None
+
+
+def test_perturbations_stay_in_range():
+    rng = np.random.default_rng(0)
+    zone = Zone((-60.0, 60.0), (20.0, 40.0), (1.2, 2.0))
+    pts = zone.perturb(np.array([[59.0, 39.0, 1.9]]), 10.0, 500, rng)
+    assert pts[:, 0].max() <= 60 and pts[:, 1].min() >= 20 and pts[:, 1].max() <= 40
+    assert pts[:, 2].min() >= 1.2 and pts[:, 2].max() <= 2.0
+
+
+def test_angular_distance_matches_viewpoint():
+    a, b = Viewpoint(350, 38), Viewpoint(0, 30)
+    d = angular_distance([[a.theta, a.phi]], [[b.theta, b.phi]])[0]
+    assert d == pytest.approx(a.angular_distance(b))
+
+
+def test_gp_learns_noise_and_wraps():
+    rng = np.random.default_rng(1)
+    pts = ZONE.qmc(64, seed=1)
+    truth = LANDSCAPES["wrapped_peak"].expected(pts[:, 0], pts[:, 1])
+    model = SphereGP(ZONE, random_state=0).fit(pts, truth + rng.normal(0, 0.2, len(pts)))
+    assert 0.05 < model.noise_sd < 0.5
+    mean, sd = model.predict(np.array([[359.9, 38.0, 1.8], [0.1, 38.0, 1.8]]))
+    assert mean[0] == pytest.approx(mean[1], abs=0.02) and (sd > 0).all()  # no seam at 0
+    believer = model.condition_on(np.array([[100.0, 50.0, 1.8]]))
+    assert believer.predict(np.array([[100.0, 50.0, 1.8]]))[1][0] < model.predict(
+        np.array([[100.0, 50.0, 1.8]]))[1][0]
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_sphere_gp_finds_the_wrapped_optimum(seed):
+    """Stated target: within 15 degrees of the optimum (pan 350, tilt 38) after 25 trials.
+
+    Each sampler seed comes with its own run-seed list, as a study derives both from its
+    root seed. The basin straddles pan = 0/360.
+    """
+    landscape = LANDSCAPES["wrapped_peak"]
+    rec = simulate(landscape, SphereGPSampler(seed=seed, n_candidates=512), 25,
+                   seeds=(2 * seed + 1, 2 * seed + 2))[25]
+    opt = landscape.optimum
+    assert Viewpoint(rec.theta, rec.phi).angular_distance(opt) < 15.0
+
+
+def _proposals(seed: int, n: int = 12) -> list[tuple[float, float]]:
+    landscape = LANDSCAPES["wrapped_peak"]
+    study = optuna.create_study(direction="maximize",
+                                sampler=SphereGPSampler(seed=seed, n_startup_trials=4,
+                                                        n_candidates=256))
+    for _ in range(n):
+        t = study.ask()
+        theta, phi = t.suggest_float("theta", 0, 360), t.suggest_float("phi", 10, 85)
+        study.tell(t, landscape.noisy_score(theta, phi, 1)[0])
+    return [(t.params["theta"], t.params["phi"]) for t in study.trials]
+
+
+def test_sampler_is_deterministic_and_seeded():
+    assert _proposals(5) == _proposals(5)
+    assert _proposals(5) != _proposals(6)
+
+
+def test_sampler_spreads_concurrent_trials():
+    """Two trials asked before either is told (two workers) get different points."""
+    study = optuna.create_study(direction="maximize",
+                                sampler=SphereGPSampler(seed=0, n_startup_trials=3,
+                                                        n_candidates=256, explore_every=0))
+    for _ in range(6):
+        t = study.ask()
+        study.tell(t, -abs(t.suggest_float("theta", 0, 360) - 180) / 100
+                   + 0 * t.suggest_float("phi", 10, 85))
+    a, b = study.ask(), study.ask()
+    pa = (a.suggest_float("theta", 0, 360), a.suggest_float("phi", 10, 85))
+    pb = (b.suggest_float("theta", 0, 360), b.suggest_float("phi", 10, 85))
+    assert angular_distance([pa], [pb])[0] > 1.0
+
+
+def test_sampler_respects_a_searched_radius_and_a_line_pan():
+    study = optuna.create_study(direction="maximize",
+                                sampler=SphereGPSampler(seed=0, n_startup_trials=3,
+                                                        n_candidates=128))
+    for _ in range(8):
+        t = study.ask()
+        theta = t.suggest_float("theta", -60, 60)
+        phi = t.suggest_float("phi", 20, 40)
+        r = t.suggest_float("radius", 1.2, 2.0)
+        extra = t.suggest_int("other", 0, 3)  # not a viewpoint: the independent sampler
+        study.tell(t, -abs(theta) / 60 - abs(r - 1.5) + extra * 0)
+    for t in study.trials:
+        assert -60 <= t.params["theta"] <= 60 and 20 <= t.params["phi"] <= 40
+        assert 1.2 <= t.params["radius"] <= 2.0
+
+
+def test_recommendation_is_the_posterior_not_the_luckiest_trial():
+    """One lucky outlier among good neighbours: the model does not recommend it."""
+    rng = np.random.default_rng(0)
+    landscape = LANDSCAPES["wrapped_peak"]
+    pts = ZONE.qmc(48, seed=2)
+    values = landscape.expected(pts[:, 0], pts[:, 1]) + rng.normal(0, 0.05, len(pts))
+    far = int(np.argmin(values))
+    values[far] = values.max() + 1.0  # a fluke at the worst place
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        best = recommend(ZONE, pts, values, seed=0, n_top=3, min_separation=10.0)
+    opt = landscape.optimum
+    assert Viewpoint(best[0].theta, best[0].phi).angular_distance(opt) < 15.0
+    assert best[0].nearest_trial != far
+    for a in best:
+        for b in best:
+            if a is not b:
+                assert Viewpoint(a.theta, a.phi).angular_distance(Viewpoint(b.theta, b.phi)) >= 10
+    only = recommend(ZONE, pts, values, seed=0, evaluated_only=True)[0]
+    assert only.nearest_distance == pytest.approx(0.0, abs=1e-6)

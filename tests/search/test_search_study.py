@@ -1,0 +1,197 @@
+"""run_study end to end on the synthetic objective (in process, SQLite in a tmp dir)."""
+
+from __future__ import annotations
+
+import json
+
+import optuna
+import pandas as pd
+import pytest
+from search_helpers import calls, snapshot, sqlite_url, write_study
+
+from vpopt import stats
+from vpopt.search import trials as trials_module
+from vpopt.search.config import load_study
+from vpopt.search.storage import open_storage
+from vpopt.search.study import run_study
+from vpopt.search.tables import RUN_COLUMNS
+from vpopt.search.trials import StudyError
+
+
+def _run(path, **overrides):
+    return run_study(load_study(path, overrides), progress=False)
+
+
+@pytest.fixture(scope="module")
+def finished(tmp_path_factory):
+    """One complete 12-trial study with confirmation, shared by the read-only tests."""
+    tmp = tmp_path_factory.mktemp("finished")
+    path = write_study(tmp)
+    return tmp, path, _run(path)
+
+
+def test_study_completes_and_writes_tables(finished):
+    tmp, _, result = finished
+    assert result.finished and result.n_complete == 12
+    runs = pd.read_csv(result.runs_csv)
+    assert list(runs.columns) == RUN_COLUMNS
+    search = runs[runs.stage == "search"]
+    assert len(search) == 12 * 2
+    assert not search.duplicated(["trial", "seed"]).any()
+    assert set(search.seed_index) == {0, 1}  # the first two seeds of the shared list
+    assert search.worker.str.contains(":").all() and (search.budget == "smoke").all()
+    curves = pd.read_csv(result.curves_csv)
+    assert set(curves.columns) >= {"theta", "phi", "seed", "generation", "reward"}
+    assert len(curves) == len(runs) * 3  # smoke: generations 6 / eval_every 2
+    stats.check_runs(runs)  # the statistics layer accepts the table
+    assert len(stats.summarize(runs)) >= 12
+
+
+def test_warm_start_runs_the_paper_grid_first(finished):
+    tmp, _, result = finished
+    trials = snapshot(sqlite_url(tmp), "synthetic")
+    first = sorted(tuple(round(v, 6) for _, v in params) for _, _, params, _, _ in trials[:6])
+    assert first == sorted([(30.0, 0.0), (30.0, 45.0), (30.0, 90.0),
+                            (45.0, 0.0), (45.0, 45.0), (45.0, 90.0)])
+
+
+def test_best_json_holds_recommendation_confirmation_and_provenance(finished):
+    tmp, _, result = finished
+    best = json.loads(result.best_json.read_text())
+    rec = best["recommendation"]
+    assert rec == best["candidates"][0] and len(best["candidates"]) == 2
+    conf = rec["confirm"]
+    assert len(conf["scores"]) == 4 and conf["seeds"] == best["provenance"]["seeds"][:4]
+    assert conf["interval"]["low"] <= conf["interval"]["estimate"] <= conf["interval"]["high"]
+    assert conf["comparison"]["test"] == "paired"
+    assert conf["comparison"]["b"] == best["baseline"]["label"]
+    assert best["baseline"]["paper_point"] in "abcdef"
+    prov = best["provenance"]
+    assert prov["study_file"] == (tmp / "study.toml").read_text()
+    assert prov["budget"]["name"] == "smoke" and prov["n_complete"] == 12
+    assert "optuna" in prov["versions"] and prov["sampler"] == "sphere-gp"
+    assert "luckiest" in best["best_trial"]["note"]
+    runs = pd.read_csv(result.runs_csv)
+    confirm = runs[runs.stage == "confirm"]
+    assert len(confirm) > 0 and not runs.duplicated(["theta", "phi", "radius", "seed"]).any()
+
+
+def test_rerun_of_a_finished_study_recomputes_nothing(finished):
+    tmp, path, result = finished
+    before, first = calls(tmp), json.loads(result.best_json.read_text())
+    again = _run(path)
+    assert calls(tmp) == before
+    assert again.n_complete == 12
+    second = json.loads(again.best_json.read_text())
+    assert second["recommendation"] == first["recommendation"]
+
+
+def test_resume_extends_without_recomputing(tmp_path):
+    path = write_study(tmp_path, confirm__n_candidates=0, warm_start=False)
+    assert _run(path, n_trials=4).n_complete == 4
+    done = calls(tmp_path)
+    assert len(done) == 8
+    result = _run(path, n_trials=7)
+    assert result.n_complete == 7
+    assert calls(tmp_path)[:8] == done and len(set(calls(tmp_path))) == len(calls(tmp_path))
+    runs = pd.read_csv(result.runs_csv)
+    assert len(runs) == 14 and sorted(set(runs.trial)) == list(range(7))
+    assert result.best_json.exists()  # --confirm 0 still names the recommendation
+    assert "confirm" not in json.loads(result.best_json.read_text())["recommendation"]
+
+
+def _sequence(tmp_path, n_jobs):
+    path = write_study(tmp_path, n_trials=10, n_jobs=n_jobs, confirm__n_candidates=0)
+    result = _run(path)
+    return [(p, v) for _, _, p, v, _ in snapshot(sqlite_url(tmp_path), "synthetic")], result
+
+
+def test_same_config_same_viewpoints_and_results(tmp_path):
+    a, ra = _sequence(tmp_path / "a", n_jobs=1)
+    b, rb = _sequence(tmp_path / "b", n_jobs=1)
+    assert a == b
+    cols = ["trial", "theta", "phi", "seed", "score"]
+    assert pd.read_csv(ra.runs_csv)[cols].equals(pd.read_csv(rb.runs_csv)[cols])
+
+
+def test_parallel_seeds_give_the_same_results(tmp_path):
+    """n_jobs=2 runs seeds in loky workers; the trials and scores do not change."""
+    a, _ = _sequence(tmp_path / "a", n_jobs=1)
+    b, rb = _sequence(tmp_path / "b", n_jobs=2)
+    assert a == b
+    assert pd.read_csv(rb.runs_csv).wall_s.notna().all()
+
+
+def test_changed_identity_is_refused_and_study_untouched(tmp_path):
+    path = write_study(tmp_path, n_trials=3, confirm__n_candidates=0)
+    _run(path)
+    before = snapshot(sqlite_url(tmp_path), "synthetic")
+    with pytest.raises(ValueError, match="already exists with different budget"):
+        _run(path, budget="quick", n_trials=5)
+    changed = write_study(tmp_path, "changed.toml", n_trials=5, search__tilt=[20, 80])
+    with pytest.raises(ValueError, match="different search"):
+        _run(changed)
+    assert snapshot(sqlite_url(tmp_path), "synthetic") == before
+
+
+def test_sqlite_refuses_a_second_process(tmp_path):
+    path = write_study(tmp_path, n_trials=2)
+    config = load_study(path)
+    config.report_dir.mkdir(parents=True)
+    with open_storage(config.storage_url, config.storage), \
+            pytest.raises(ValueError, match="in use by pid .* SQLite cannot be shared"):
+        run_study(config, progress=False)
+
+
+def test_failing_objective_stops_after_consecutive_failures(tmp_path):
+    path = write_study(tmp_path, objective="vpopt.search.synthetic:always_fails",
+                       max_consecutive_failures=2, warm_start=False)
+    with pytest.raises(StudyError, match="2 trials failed in a row.*synthetic failure"):
+        _run(path)
+    trials = snapshot(sqlite_url(tmp_path), "synthetic")
+    assert [state for _, state, _, _, _ in trials] == ["FAIL", "FAIL"]
+
+
+def test_interrupted_trial_is_retried_first(tmp_path, monkeypatch):
+    """Ctrl-C mid-trial: the trial is FAIL, its viewpoint re-queued and run next time."""
+    path = write_study(tmp_path, n_trials=5, confirm__n_candidates=0, warm_start=False)
+    real, count = trials_module.run_many, {"n": 0}
+
+    def interrupt_third(*args, **kwargs):
+        count["n"] += 1
+        if count["n"] == 3:
+            raise KeyboardInterrupt
+        return real(*args, **kwargs)
+
+    monkeypatch.setattr(trials_module, "run_many", interrupt_third)
+    with pytest.raises(KeyboardInterrupt):
+        _run(path)
+    monkeypatch.setattr(trials_module, "run_many", real)
+    runs_after_interrupt = pd.read_csv(tmp_path / "reports" / "synthetic" / "runs.csv")
+    assert len(runs_after_interrupt) == 4  # two complete trials, written on the way out
+    result = _run(path)
+    trials = snapshot(sqlite_url(tmp_path), "synthetic")
+    states = [s for _, s, _, _, _ in trials]
+    assert states.count("COMPLETE") == 5 and states[2] == "FAIL"
+    assert trials[3][2] == trials[2][2]  # the retry re-used the interrupted viewpoint
+    runs = pd.read_csv(result.runs_csv)
+    assert len(runs) == 10 and not runs.duplicated(["trial", "seed"]).any()
+
+
+def test_grid_sampler_study_recommends_an_evaluated_point(tmp_path):
+    path = write_study(tmp_path, n_trials=6, warm_start=False, sampler__name="grid",
+                       confirm__n_candidates=1, confirm__baseline="none")
+    result = _run(path)
+    rec = result.report["recommendation"]
+    assert result.n_complete == 6
+    assert rec["nearest_trial_distance_deg"] == pytest.approx(0.0, abs=1e-6)
+    assert rec["confirm"]["comparison"] is None
+
+
+def test_library_defaults_leave_optuna_usable(tmp_path):
+    """run_study works with a study file and returns plain data (no argv patching)."""
+    path = write_study(tmp_path, n_trials=2, confirm__n_candidates=0, warm_start=False,
+                       sampler__name="random")
+    result = _run(path)
+    assert result.finished and result.storage.startswith("sqlite:///")
+    assert isinstance(optuna.__version__, str)

@@ -1,0 +1,195 @@
+"""The report as a format-free document, and its markdown and HTML renderings.
+
+:func:`document` decides what a summary says and in which order; :func:`markdown` and
+:func:`html_page` only render it, so ``summary.md`` and ``summary.html`` always agree.
+The HTML page embeds its plots as base64 PNG ``data:`` URIs and its style inline, with
+no external URL anywhere (no ``http://``/``https://`` in any ``src`` or ``href``), so it
+opens from disk, offline, with no server; the markdown links the plots relatively
+(``plots/<name>.png``), so it reads on GitHub next to its ``plots/`` folder. A block is
+a tuple: ``("p", text)``, ``("list", [text, ...])``, ``("code", text)``,
+``("table", Table)`` or ``("image", plot_name, caption)`` (``plot_name`` is the stem of
+``plots/<plot_name>.png``).
+"""
+
+from __future__ import annotations
+
+import base64
+import html
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from vpopt.report import tables as T
+from vpopt.report.analysis import Analysis
+from vpopt.report.data import ReportData
+from vpopt.report.paper import SCALE_NOTE
+
+Block = tuple[Any, ...]
+
+#: plot name -> caption, in the order the document shows them.
+PLOT_CAPTIONS = {
+    "plane": "The objective over the pan/tilt plane (pan is periodic: 360° = 0°).",
+    "forest": "The top viewpoints' mean scores with their intervals.",
+    "curves_all": "Learning curves: mean reward over seeds and its band at every logged "
+                  "generation (cf. the paper's Fig. 7).",
+    "curves_theta": "Pans compared at each tilt (cf. Fig. 8).",
+    "curves_phi": "Tilts compared at each pan (cf. Fig. 9).",
+    "views": "Rendered camera views: the recommended viewpoint and the paper's best.",
+}
+
+
+@dataclass
+class Section:
+    title: str
+    blocks: list[Block] = field(default_factory=list)
+
+
+def _provenance(data: ReportData) -> Section:
+    items = [f"{label}: {text}" for label, text in data.provenance.lines() if text]
+    blocks: list[Block] = [("list", items)]
+    blocks.append(("p", "Rebuild this report with:"))
+    blocks.append(("code", f"vpopt report {data.directory}"))
+    if data.kind == "study" or data.study_db is not None:
+        blocks.append(("p", "Browse the study's trials (plain Optuna storage) with:"))
+        blocks.append(("code", f"optuna-dashboard sqlite:///{data.directory / 'study.db'}"))
+    return Section("Provenance", blocks)
+
+
+def _headline(data: ReportData, a: Analysis) -> Section:
+    blocks: list[Block] = []
+    best = a.best
+    if best is not None:
+        label = f" (paper viewpoint {best['label']})" if best.get("label") else ""
+        blocks.append(("p", f"Highest mean score: {best['key']}{label}, "
+                            f"{T.interval(best['estimate'], best['low'], best['high'])} over "
+                            f"{int(best['n'])} run(s) [{best['method']}]."))
+    rec = (data.best or {}).get("recommendation")
+    if rec:
+        vp = rec["viewpoint"]
+        blocks.append(("p", f"The study recommends θ={vp['theta']:.1f}° φ={vp['phi']:.1f}° "
+                            f"(radius {vp['radius']:g} m): posterior mean "
+                            f"{rec['posterior_mean']:.3f} ± {rec['posterior_sd']:.3f}."))
+    n_runs, n_vp = len(a.runs), len(a.viewpoints)
+    blocks.append(("p", f"{n_runs} runs at {n_vp} viewpoints ({data.kind})."))
+    return Section("Result", blocks)
+
+
+def _table3(a: Analysis) -> list[Section]:
+    if a.cells.empty:
+        return []
+    blocks: list[Block] = [("table", T.table3_ours(a)), ("table", T.table3_paper())]
+    side = T.table3_side_by_side(a)
+    if side.rows:
+        blocks.append(("table", side))
+    blocks.append(("p", SCALE_NOTE))
+    out = [Section("Table III", blocks)]
+    if not a.claims.empty:
+        out.append(Section("Agreement with the paper", [
+            ("table", T.claims_table(a)),
+            ("p", f"Significant: the Holm-corrected p of every test behind the claim is "
+                  f"below {a.spec.alpha:g} in the claimed direction.")]))
+    return out
+
+
+def _comparisons(a: Analysis) -> list[Section]:
+    if a.comparisons.empty:
+        return [Section("Pairwise comparisons", [("p", "No comparison: fewer than two "
+                                                       "viewpoints have two or more runs.")])]
+    notes = [f"{r['question']}: {r['power_note']}" for r in
+             a.comparisons.to_dict(orient="records")]
+    return [Section("Pairwise comparisons", [
+        ("table", T.comparisons_table(a)),
+        ("p", "Power notes (seeds per viewpoint to detect each observed difference):"),
+        ("list", notes)])]
+
+
+def _notes(a: Analysis) -> list[Section]:
+    warnings = sorted({str(w) for w in a.viewpoints["warning"].dropna() if str(w)})
+    items = a.notes + [f"interval warning: {w}" for w in warnings]
+    return [Section("Notes", [("list", items)])] if items else []
+
+
+def document(data: ReportData, a: Analysis, plots: dict[str, Any]) -> list[Section]:
+    """The report's sections; ``plots`` maps plot names to their saved files."""
+    sections = [_provenance(data), _headline(data, a)]
+    sections += _table3(a)
+    sections += _comparisons(a)
+    sections.append(Section("Viewpoints", [("table", T.viewpoints_table(a))]))
+    images = [("image", name, caption) for name, caption in PLOT_CAPTIONS.items()
+              if name in plots]
+    if images:
+        sections.append(Section("Plots", images))
+    stamp = data.provenance.stamp()
+    for section in sections:  # every table states where its numbers came from
+        for block in section.blocks:
+            if block[0] == "table" and block[1].ours:
+                block[1].note = f"{block[1].note} {stamp}".strip()
+    return sections + _notes(a)
+
+
+# --- renderers -----------------------------------------------------------------
+
+CSS = """
+body { font-family: -apple-system, "Segoe UI", Helvetica, Arial, sans-serif; margin: 2em auto;
+       max-width: 72em; padding: 0 1em; color: #222; line-height: 1.45; }
+h1 { font-size: 1.6em; } h2 { font-size: 1.25em; border-bottom: 1px solid #ddd; }
+table { border-collapse: collapse; margin: 0.8em 0; font-size: 0.88em; }
+th, td { border: 1px solid #ccc; padding: 0.25em 0.55em; text-align: left; }
+th { background: #f3f3f3; } caption { caption-side: top; text-align: left;
+       font-weight: 600; padding: 0.3em 0; }
+p.note { font-size: 0.85em; color: #555; margin-top: -0.4em; }
+pre { background: #f6f6f6; padding: 0.5em 0.8em; overflow-x: auto; }
+figure { margin: 1.2em 0; } figure img { max-width: 100%; border: 1px solid #eee; }
+figcaption { font-size: 0.88em; color: #444; }
+"""
+
+
+def markdown(title: str, sections: list[Section]) -> str:
+    """``summary.md``: headings, lists, code blocks, pipe tables, relative plot links."""
+    out = [f"# {title}", ""]
+    for section in sections:
+        out += [f"## {section.title}", ""]
+        for block in section.blocks:
+            kind = block[0]
+            if kind == "p":
+                out += [block[1], ""]
+            elif kind == "list":
+                out += [f"- {item}" for item in block[1]] + [""]
+            elif kind == "code":
+                out += ["```", block[1], "```", ""]
+            elif kind == "table":
+                out += [T.to_markdown(block[1])]
+            elif kind == "image":
+                out += [f"![{block[2]}](plots/{block[1]}.png)", "", f"_{block[2]}_ "
+                        f"([SVG](plots/{block[1]}.svg))", ""]
+    return "\n".join(out).rstrip() + "\n"
+
+
+def _image(plots_dir: Path, name: str, caption: str) -> str:
+    data = base64.b64encode((plots_dir / f"{name}.png").read_bytes()).decode("ascii")
+    alt = html.escape(caption, quote=True)
+    return (f'<figure><img alt="{alt}" src="data:image/png;base64,{data}">'
+            f"<figcaption>{html.escape(caption)}</figcaption></figure>")
+
+
+def html_page(title: str, sections: list[Section], plots_dir: Path) -> str:
+    """``summary.html``: one file with inline CSS and base64 PNG plots (module docstring)."""
+    body = [f"<h1>{html.escape(title)}</h1>"]
+    for section in sections:
+        body.append(f"<h2>{html.escape(section.title)}</h2>")
+        for block in section.blocks:
+            kind = block[0]
+            if kind == "p":
+                body.append(f"<p>{html.escape(block[1])}</p>")
+            elif kind == "list":
+                items = "".join(f"<li>{html.escape(i)}</li>" for i in block[1])
+                body.append(f"<ul>{items}</ul>")
+            elif kind == "code":
+                body.append(f"<pre><code>{html.escape(block[1])}</code></pre>")
+            elif kind == "table":
+                body.append(T.to_html(block[1]))
+            elif kind == "image":
+                body.append(_image(plots_dir, block[1], block[2]))
+    return ("<!DOCTYPE html>\n<html lang=\"en\"><head><meta charset=\"utf-8\">"
+            f"<title>{html.escape(title)}</title><style>{CSS}</style></head>"
+            f"<body>{''.join(body)}</body></html>\n")
