@@ -140,3 +140,8 @@ def test_identity_tracks_what_makes_trials_comparable(tmp_path):
     c = load_study(write_study(tmp_path, budget__generations=8))
     assert a.identity() == b.identity()
     assert a.identity() != c.identity()
+
+
+def test_grid_sampler_caps_n_trials(tmp_path):
+    with pytest.raises(ValueError, match=r"n_trials must be <= 6 with sampler 'grid'"):
+        load_study(write_study(tmp_path, sampler__name="grid", n_trials=7))

@@ -261,28 +261,13 @@ def _sample_notes(viewpoints: pd.DataFrame) -> list[str]:
 
 
 def _seeds(difference: float, sd: float, alpha: float, power: float) -> int | None:
-    """Smallest n >= 2 with ``power_two_sample(difference / sd, n, n, alpha) >= power``.
-
-    The same answer as :func:`vpopt.stats.seeds_needed`, found by doubling then bisection
-    on scalar n: ``seeds_needed`` scans every n up to its bound in one vectorised call,
-    whose scipy NaNs fall back to quadrature one by one and can take seconds per row.
-    """
+    """:func:`vpopt.stats.seeds_needed`, or ``None`` where no finite count exists."""
     if not (math.isfinite(difference) and math.isfinite(sd)) or sd <= 0 or difference == 0:
         return None
-    effect = abs(difference) / sd
-
-    def enough(n: int) -> bool:
-        return bool(stats.power_two_sample(effect, n, n, alpha) >= power)
-
-    lo, hi = 1, 2  # invariant: enough(hi) once found, not enough(lo) (n=1 has no test)
-    while not enough(hi):
-        lo, hi = hi, hi * 2
-        if hi > MAX_SEEDS:
-            return None
-    while hi - lo > 1:
-        mid = (lo + hi) // 2
-        lo, hi = (lo, mid) if enough(mid) else (mid, hi)
-    return hi
+    try:
+        return stats.seeds_needed(difference, sd, alpha=alpha, power=power)
+    except ValueError:  # more than MAX_SEEDS: negligible relative to the spread
+        return None
 
 
 def power_note(row: dict[str, Any], needed: int | None, spec: StatsSpec) -> str:

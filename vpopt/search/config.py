@@ -180,6 +180,10 @@ class StudyConfig:
         _require(self.root_seed >= 0, f"root_seed must be >= 0, got {self.root_seed!r}")
         _require(self.max_consecutive_failures >= 1,
                  f"max_consecutive_failures must be >= 1, got {self.max_consecutive_failures!r}")
+        n_grid = len(PAPER_GRID)
+        _require(self.sampler.name != "grid" or self.n_trials <= n_grid,
+                 f"n_trials must be <= {n_grid} with sampler 'grid' (the paper's {n_grid} "
+                 f"viewpoints), got {self.n_trials!r}")
 
     @property
     def report_dir(self) -> Path:

@@ -106,8 +106,8 @@ def _warm_start(study: optuna.Study, config: StudyConfig, created: bool, exclusi
                 ) -> None:
     # Only the creator (or the lone SQLite owner) enqueues: two workers joining a new
     # server study at once would otherwise both pass skip_if_exists and queue twice.
-    if not config.warm_start or not (created or exclusive):
-        return
+    if not config.warm_start or not (created or exclusive) or config.sampler.name == "grid":
+        return  # (the grid sampler runs the paper's points itself)
     for label, vp in config.search.paper_points():
         params = config.search.params(vp)
         if params is None:
@@ -130,11 +130,15 @@ def run_study(config: StudyConfig, *, progress: bool = True) -> StudyResult:
     resolve_objective(config.objective)
     sampler = make_sampler(config.sampler, config.search, config.sampler_seed())
     config.report_dir.mkdir(parents=True, exist_ok=True)
-    optuna.logging.set_verbosity(optuna.logging.WARNING)
-    with warnings.catch_warnings():
-        warnings.simplefilter("ignore", optuna.exceptions.ExperimentalWarning)
-        with open_storage(config.storage_url, config.storage) as handle:
-            return _run(config, handle, sampler, progress)
+    verbosity = optuna.logging.get_verbosity()
+    optuna.logging.set_verbosity(optuna.logging.WARNING)  # no per-trial INFO under the bar
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", optuna.exceptions.ExperimentalWarning)
+            with open_storage(config.storage_url, config.storage) as handle:
+                return _run(config, handle, sampler, progress)
+    finally:
+        optuna.logging.set_verbosity(verbosity)
 
 
 def _run(config: StudyConfig, handle: StorageHandle, sampler: optuna.samplers.BaseSampler,

@@ -124,17 +124,24 @@ def seeds_needed(difference: float, sd: float, alpha: float = 0.05, power: float
     if power <= alpha:
         return 2  # any test has power >= alpha
     fn = power_paired if paired else power_two_sample
-    hi = 64
-    while hi <= MAX_SEEDS:
-        ns = np.arange(2, hi + 1)
-        ok = np.flatnonzero(fn(effect, ns, alpha=alpha) >= power)
-        if ok.size:
-            return int(ns[ok[0]])
-        hi *= 8
-    raise ValueError(
-        f"more than {MAX_SEEDS} seeds per viewpoint needed for difference={difference} "
-        f"with sd={sd}; the difference is negligible relative to the spread"
-    )
+
+    def enough(n: int) -> bool:
+        return bool(fn(effect, n, alpha=alpha) >= power)
+
+    # Power rises with n, so double then bisect: O(log n) power evaluations. (A scan over
+    # every n was seconds per call where scipy's nct needs the quadrature fallback.)
+    lo, hi = 1, 2
+    while not enough(hi):
+        lo, hi = hi, hi * 2
+        if hi > MAX_SEEDS:
+            raise ValueError(
+                f"more than {MAX_SEEDS} seeds per viewpoint needed for difference={difference} "
+                f"with sd={sd}; the difference is negligible relative to the spread"
+            )
+    while hi - lo > 1:
+        mid = (lo + hi) // 2
+        lo, hi = (lo, mid) if enough(mid) else (mid, hi)
+    return hi
 
 
 def min_detectable_difference(n: int, sd: float, alpha: float = 0.05, power: float = 0.8,
