@@ -13,6 +13,7 @@ Each cell is the mean over repetitions with a 95% t-interval (``vpopt.stats``).
 
     python benchmarks/bench_search.py                # 20 reps, all samplers, ~minutes
     python benchmarks/bench_search.py --reps 3 --samplers sphere-gp random   # quick look
+    python benchmarks/bench_search.py --first-rep 100   # held-out repetitions
 """
 
 from __future__ import annotations
@@ -25,7 +26,6 @@ import warnings
 from typing import Any
 
 import joblib
-import numpy as np
 import pandas as pd
 
 from vpopt.search.config import SamplerConfig
@@ -86,12 +86,15 @@ def table(frame: pd.DataFrame, objective: str, checkpoints: tuple[int, ...]) -> 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--reps", type=int, default=20)
+    parser.add_argument("--first-rep", type=int, default=0,
+                        help="repetition seeds are first-rep .. first-rep + reps - 1")
     parser.add_argument("--samplers", nargs="+", default=list(SAMPLERS))
     parser.add_argument("--objectives", nargs="+", default=list(LANDSCAPES))
     parser.add_argument("--n-jobs", type=int, default=2)
     parser.add_argument("--csv", help="also write the per-repetition rows here")
     args = parser.parse_args(argv)
-    jobs = [(o, s, r) for o in args.objectives for s in args.samplers for r in range(args.reps)]
+    reps = range(args.first_rep, args.first_rep + args.reps)
+    jobs = [(o, s, r) for o in args.objectives for s in args.samplers for r in reps]
     t0 = time.perf_counter()
     with joblib.parallel_config(backend="loky", inner_max_num_threads=1):
         out = joblib.Parallel(n_jobs=args.n_jobs)(
@@ -99,7 +102,7 @@ def main(argv: list[str] | None = None) -> int:
     frame = pd.DataFrame([row for rows in out for row in rows])
     if args.csv:
         frame.to_csv(args.csv, index=False)
-    print(f"# bench_search: {args.reps} reps, {platform.machine()}, "
+    print(f"# bench_search: {args.reps} reps from {args.first_rep}, {platform.machine()}, "
           f"{joblib.cpu_count()} cores, {time.perf_counter() - t0:.0f} s wall\n")
     for objective in args.objectives:
         opt = LANDSCAPES[objective].optimum

@@ -65,3 +65,39 @@ def test_two_workers_finish_n_trials_together(tmp_path, postgres):
     full = max(tables, key=len)  # the last worker to finish wrote every row
     assert len(full) == 20 and not full.duplicated(["trial", "seed"]).any()
     assert full.worker.nunique() == 2
+
+
+def test_dead_worker_on_another_host_is_retried_by_heartbeat(tmp_path, postgres):
+    """A worker killed mid-trial on "another machine": its heartbeat goes stale and the
+    trial is failed and re-queued (RetryHeartbeatStaleTrialCallback) for a live worker."""
+    import time
+
+    name = f"vpopt-test-{uuid.uuid4().hex[:10]}"
+    path = write_study(tmp_path, name=name, objective="vpopt.search.synthetic:sleepy_wrapped_peak",
+                       n_trials=3, warm_start=False, confirm__n_candidates=0,
+                       sampler__n_startup_trials=2, storage__url=postgres,
+                       storage__heartbeat_interval=1, storage__grace_period=3)
+    started = tmp_path / "runs" / "synthetic" / "started.log"
+    proc = popen_cli(str(path), cwd=tmp_path, VPOPT_SYNTHETIC_SLEEP="1.0")
+    deadline = time.monotonic() + 60
+    while time.monotonic() < deadline and not started.exists():
+        time.sleep(0.05)
+    proc.kill()
+    proc.wait(timeout=10)
+    storage = optuna.storages.RDBStorage(driver_url(postgres))
+    try:
+        study = optuna.load_study(study_name=name, storage=storage)
+        (dead,) = study.get_trials(states=(optuna.trial.TrialState.RUNNING,))
+        # Pretend its owner was elsewhere: only the heartbeat can tell it is dead.
+        storage.set_trial_user_attr(dead._trial_id, "worker", {"host": "elsewhere", "pid": 1})
+        rerun = popen_cli(str(path), cwd=tmp_path, VPOPT_SYNTHETIC_SLEEP="0.3")
+        _, err = rerun.communicate(timeout=120)
+        assert rerun.returncode == 0, err
+        trials = study.get_trials()
+        assert trials[dead.number].state == optuna.trial.TrialState.FAIL
+        complete = [t for t in trials if t.state == optuna.trial.TrialState.COMPLETE]
+        assert len(complete) == 3
+        assert sum(t.params == dead.params for t in complete) == 1  # retried once
+    finally:
+        optuna.delete_study(study_name=name, storage=storage)
+        storage.engine.dispose()

@@ -104,8 +104,8 @@ def test_sampler_spreads_concurrent_trials():
                                                         n_candidates=256, explore_every=0))
     for _ in range(6):
         t = study.ask()
-        study.tell(t, -abs(t.suggest_float("theta", 0, 360) - 180) / 100
-                   + 0 * t.suggest_float("phi", 10, 85))
+        theta, phi = t.suggest_float("theta", 0, 360), t.suggest_float("phi", 10, 85)
+        study.tell(t, -abs(theta - 180) / 100 - abs(phi - 40) / 100)
     a, b = study.ask(), study.ask()
     pa = (a.suggest_float("theta", 0, 360), a.suggest_float("phi", 10, 85))
     pb = (b.suggest_float("theta", 0, 360), b.suggest_float("phi", 10, 85))
@@ -122,7 +122,7 @@ def test_sampler_respects_a_searched_radius_and_a_line_pan():
         phi = t.suggest_float("phi", 20, 40)
         r = t.suggest_float("radius", 1.2, 2.0)
         extra = t.suggest_int("other", 0, 3)  # not a viewpoint: the independent sampler
-        study.tell(t, -abs(theta) / 60 - abs(r - 1.5) + extra * 0)
+        study.tell(t, -abs(theta) / 60 - abs(phi - 30) / 10 - abs(r - 1.5) + extra * 0)
     for t in study.trials:
         assert -60 <= t.params["theta"] <= 60 and 20 <= t.params["phi"] <= 40
         assert 1.2 <= t.params["radius"] <= 2.0

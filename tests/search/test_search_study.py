@@ -195,3 +195,37 @@ def test_library_defaults_leave_optuna_usable(tmp_path):
     result = _run(path)
     assert result.finished and result.storage.startswith("sqlite:///")
     assert isinstance(optuna.__version__, str)
+
+
+def test_dead_owner_detection():
+    """Same host and a dead pid: dead; a live pid, another host or this process: not."""
+    import os
+    import subprocess
+    import sys
+
+    from vpopt.search.storage import _is_dead, worker_info
+
+    gone = subprocess.Popen([sys.executable, "-c", "pass"])
+    gone.wait()
+
+    def trial(owner):
+        return optuna.trial.create_trial(state=optuna.trial.TrialState.RUNNING,
+                                         user_attrs={"worker": owner})
+
+    me = worker_info()
+    assert _is_dead(trial({**me, "pid": gone.pid, "id": "x"}), exclusive=False)
+    assert not _is_dead(trial({**me, "pid": os.getppid(), "id": "x"}), exclusive=False)
+    assert not _is_dead(trial({"host": "elsewhere", "pid": gone.pid}), exclusive=False)
+    assert not _is_dead(trial(me), exclusive=False)
+    assert _is_dead(trial(me), exclusive=True)  # SQLite lock held: no one else is running
+
+
+@pytest.mark.parametrize("baseline", ["best-grid", "c"])
+def test_tiny_study_still_reports(tmp_path, baseline):
+    """Two trials: no model fit, the best trial and the named baseline are confirmed."""
+    path = write_study(tmp_path, n_trials=2, warm_start=False, confirm__n_candidates=1,
+                       confirm__seeds=2, confirm__baseline=baseline)
+    report = _run(path).report
+    assert report["baseline"]["paper_point"] == ("a" if baseline == "best-grid" else "c")
+    assert report["recommendation"]["nearest_trial_distance_deg"] == pytest.approx(0, abs=1e-6)
+    assert len(report["recommendation"]["confirm"]["scores"]) == 2

@@ -69,8 +69,8 @@ class SamplerConfig:
         default=4)
 
     def __post_init__(self) -> None:
-        _require(self.name in SAMPLER_NAMES,
-                 f"sampler.name: unknown sampler {self.name!r}; allowed: {', '.join(SAMPLER_NAMES)}")
+        _require(self.name in SAMPLER_NAMES, f"sampler.name: unknown sampler {self.name!r}; "
+                                             f"allowed: {', '.join(SAMPLER_NAMES)}")
         _require(self.n_startup_trials >= 0,
                  f"sampler.n_startup_trials must be >= 0, got {self.n_startup_trials!r}")
         _require(16 <= self.n_candidates <= 65536,

@@ -57,9 +57,9 @@ def _baseline(config: StudyConfig, points: np.ndarray, values: np.ndarray
     if choice == "none":
         return None
     paper = config.search.paper_points()
-    if len(points) < 3:
-        label, vp = paper[0] if choice == "best-grid" else dict(paper)[choice]
-        return (label if choice == "best-grid" else choice), vp, None
+    if len(points) < 3:  # no model worth the name: the named point, or the paper's a
+        label = paper[0][0] if choice == "best-grid" else choice
+        return label, dict(paper)[label], None
     model = SphereGP(config.search.zone(), random_state=config.sampler_seed())
     model.fit(points, values)
     query = np.array([[vp.theta, vp.phi, vp.radius] for _, vp in paper])
@@ -90,7 +90,7 @@ def confirm_runs(study: optuna.Study, config: StudyConfig, targets: list[tuple[s
         chunk = todo[start:start + batch]
         records = run_many(config.objective, [(vp, s) for _, vp, s in chunk], config.budget,
                            config.runs_dir, config.scene, config.n_jobs)
-        now = dt.datetime.now(dt.timezone.utc).isoformat()
+        now = dt.datetime.now(dt.UTC).isoformat()
         for (label, vp, s), rec in zip(chunk, records, strict=True):
             study.set_user_attr(confirm_key(vp.to_dict(), s), {
                 "candidate": label, "record": rec, "worker": worker_info(), "datetime": now})
@@ -99,12 +99,12 @@ def confirm_runs(study: optuna.Study, config: StudyConfig, targets: list[tuple[s
             for label, vp in targets}
 
 
-def _vp(config: StudyConfig, c: Candidate) -> Viewpoint:
+def _vp(c: Candidate) -> Viewpoint:
     return Viewpoint(c.theta, c.phi, c.radius)
 
 
-def _describe(config: StudyConfig, label: str, c: Candidate) -> dict[str, Any]:
-    vp = _vp(config, c)
+def _describe(label: str, c: Candidate) -> dict[str, Any]:
+    vp = _vp(c)
     return {"label": label, "viewpoint": vp.to_dict(),
             "params": {PAN: c.theta, TILT: c.phi, RADIUS: c.radius},
             "posterior_mean": c.posterior_mean, "posterior_sd": c.posterior_sd,
@@ -141,7 +141,7 @@ def provenance(config: StudyConfig, study: optuna.Study, storage_url: str) -> di
         "n_trials_requested": config.n_trials,
         "n_complete": states.count(TrialState.COMPLETE),
         "n_failed": states.count(TrialState.FAIL), "versions": package_versions(),
-        "date": dt.datetime.now(dt.timezone.utc).isoformat(timespec="seconds"),
+        "date": dt.datetime.now(dt.UTC).isoformat(timespec="seconds"),
         "worker": worker_info(), "argv": sys.argv,
     }
 
@@ -159,7 +159,7 @@ def finalize(study: optuna.Study, config: StudyConfig, storage_url: str,
         evaluated_only=config.sampler.name == "grid",
         trial_numbers=[t.number for t in trials])
     labelled = [(f"candidate-{i + 1}", c) for i, c in enumerate(candidates)]
-    described = [_describe(config, label, c) for label, c in labelled]
+    described = [_describe(label, c) for label, c in labelled]
     base = _baseline(config, points, values)
     report: dict[str, Any] = {"study": config.name, "recommendation": described[0],
                               "candidates": described, "baseline": None}
@@ -180,14 +180,14 @@ def finalize(study: optuna.Study, config: StudyConfig, storage_url: str,
 def _confirm(study: optuna.Study, config: StudyConfig, seeds: list[int],
              labelled: list[tuple[str, Candidate]], described: list[dict[str, Any]],
              base: tuple[str, Viewpoint, float | None] | None, report: dict[str, Any]) -> None:
-    targets = [(label, _vp(config, c)) for label, c in labelled]
+    targets = [(label, _vp(c)) for label, c in labelled]
     if base is not None:
         targets.append((f"paper-{base[0]}", base[1]))
     scores = confirm_runs(study, config, targets, seeds)
     base_scores = scores[f"paper-{base[0]}"] if base is not None else None
     base_key = _vp_key(base[1].to_dict()) if base is not None else None
     for (label, c), entry in zip(labelled, described, strict=True):
-        same = _vp_key(_vp(config, c).to_dict()) == base_key
+        same = _vp_key(_vp(c).to_dict()) == base_key
         names = (label, f"paper-{base[0]}" if base is not None else "")
         entry["confirm"] = _statistics(config, scores[label], base_scores, names, seeds, same)
     if base is not None:

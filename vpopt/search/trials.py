@@ -21,6 +21,7 @@ ends when the study holds ``n_trials`` COMPLETE trials, whoever ran them. Rules 
 
 from __future__ import annotations
 
+import logging
 import sys
 from typing import Any
 
@@ -42,6 +43,24 @@ class StudyError(RuntimeError):
 
 class _Surplus(Exception):
     """This trial would exceed n_trials (another worker asked at the same moment)."""
+
+
+class _QuietExpectedFailures(logging.Filter):
+    """Drop Optuna's traceback warnings for Ctrl-C and surplus trials (not errors)."""
+
+    def __init__(self) -> None:
+        super().__init__()
+        self._skip_next = False
+
+    def filter(self, record: logging.LogRecord) -> bool:
+        if self._skip_next and "failed with value" in record.getMessage():
+            self._skip_next = False
+            return False
+        exc = record.exc_info
+        if exc and exc[0] is not None and issubclass(exc[0], KeyboardInterrupt | _Surplus):
+            self._skip_next = True
+            return False
+        return True
 
 
 def suggest_viewpoint(trial: optuna.Trial, config: StudyConfig) -> Viewpoint:
@@ -68,8 +87,13 @@ class TrialLoop:
         """Run until N COMPLETE (True) or until the rest is running elsewhere (False)."""
         n = self.config.n_trials
         failures = 0
-        bar = tqdm(total=n, desc=f"study {self.config.name}", unit="trial",
-                   disable=not self.progress, file=sys.stderr, dynamic_ncols=True)
+        # ``initial``: trials done before this run do not count toward the rate/ETA.
+        done = len(self.study.get_trials(deepcopy=False, states=(TrialState.COMPLETE,)))
+        bar = tqdm(total=n, initial=min(done, n), desc=f"study {self.config.name}",
+                   unit="trial", disable=not self.progress, file=sys.stderr,
+                   dynamic_ncols=True)
+        optuna_log, quiet = logging.getLogger("optuna.study._optimize"), _QuietExpectedFailures()
+        optuna_log.addFilter(quiet)
         try:
             while True:
                 fail_stale(self.study)
@@ -83,6 +107,7 @@ class TrialLoop:
                 trial = self._one_trial()
                 failures = self._check_failure(trial, failures)
         finally:
+            optuna_log.removeFilter(quiet)
             bar.close()
 
     def _tally(self, bar: tqdm) -> tuple[int, int]:
