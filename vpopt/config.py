@@ -7,8 +7,10 @@ file, so every config's documentation is written once and shows up in ``--help``
 from __future__ import annotations
 
 import dataclasses
+import tomllib
 import types
 import typing
+from pathlib import Path
 from typing import Any
 
 
@@ -59,3 +61,16 @@ def replace_checked(obj: Any, overrides: dict[str, Any]) -> Any:
             )
         clean[key] = _check_type(cls, key, value, hints[key])
     return dataclasses.replace(obj, **clean)
+
+
+def read_toml(path: str | Path, kind: str) -> tuple[str, dict[str, Any]]:
+    """``(text, data)`` of a study or grid file; ``ValueError`` if unreadable or not TOML."""
+    path = Path(path)
+    try:
+        text = path.read_text(encoding="utf-8")
+    except OSError as exc:
+        raise ValueError(f"cannot read {kind} file {str(path)!r}: {exc.strerror}") from None
+    try:
+        return text, tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise ValueError(f"{kind} file {str(path)!r} is not valid TOML: {exc}") from None

@@ -25,12 +25,11 @@ from __future__ import annotations
 import dataclasses
 import math
 import re
-import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from vpopt.config import doc, replace_checked
+from vpopt.config import doc, read_toml, replace_checked
 from vpopt.objective.budget import Budget, get_budget
 from vpopt.scene.config import SceneConfig
 from vpopt.scene.viewpoint import DEFAULT_RADIUS, PAPER_GRID, Viewpoint
@@ -245,14 +244,7 @@ def apply_overrides(data: dict[str, Any], overrides: dict[str, Any]) -> dict[str
 def load_grid(path: str | Path, overrides: dict[str, Any] | None = None) -> GridConfig:
     """Read, merge flags into, and validate a grid file; ``ValueError`` names the problem."""
     path = Path(path)
-    try:
-        text = path.read_text(encoding="utf-8")
-    except OSError as exc:
-        raise ValueError(f"cannot read grid file {str(path)!r}: {exc.strerror}") from None
-    try:
-        data = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        raise ValueError(f"grid file {str(path)!r} is not valid TOML: {exc}") from None
+    text, data = read_toml(path, "grid")
     data = apply_overrides(data, overrides or {})
     try:
         config = from_dict(data, default_name=path.stem)

@@ -26,14 +26,13 @@ from __future__ import annotations
 
 import dataclasses
 import re
-import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from vpopt.config import doc, replace_checked
+from vpopt.config import doc, read_toml, replace_checked
 from vpopt.objective.budget import Budget, get_budget
 from vpopt.scene.config import SceneConfig
 from vpopt.scene.viewpoint import PAPER_GRID
@@ -308,14 +307,7 @@ def apply_overrides(data: dict[str, Any], overrides: dict[str, Any]) -> dict[str
 def load_study(path: str | Path, overrides: dict[str, Any] | None = None) -> StudyConfig:
     """Read, merge flags into, and validate a study file; ``ValueError`` names the problem."""
     path = Path(path)
-    try:
-        text = path.read_text(encoding="utf-8")
-    except OSError as exc:
-        raise ValueError(f"cannot read study file {str(path)!r}: {exc.strerror}") from None
-    try:
-        data = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as exc:
-        raise ValueError(f"study file {str(path)!r} is not valid TOML: {exc}") from None
+    text, data = read_toml(path, "study")
     given = {k: v for k, v in (overrides or {}).items() if v is not None}
     data = apply_overrides(data, given)
     try:
