@@ -12,13 +12,13 @@ from __future__ import annotations
 import hashlib
 import io
 import json
-import os
-import tempfile
 from functools import lru_cache
 from pathlib import Path
 from typing import Any
 
 import numpy as np
+
+from vpopt.atomic import write_bytes_atomic
 
 _HASHED_LAYERS = ("scene", "worldmodel", "objective")
 
@@ -48,20 +48,13 @@ def _digest(data: bytes) -> str:
 
 
 def write_atomic(path: Path, data: bytes) -> None:
-    """Write ``data`` and its digest so that a crash leaves either the old file or the new."""
-    path.parent.mkdir(parents=True, exist_ok=True)
-    for target, blob in ((path, data), (path.with_name(path.name + ".sha256"),
-                                       _digest(data).encode())):
-        fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{target.name}.")
-        try:
-            with os.fdopen(fd, "wb") as f:
-                f.write(blob)
-                f.flush()
-                os.fsync(f.fileno())
-            os.replace(tmp, target)
-        except BaseException:
-            Path(tmp).unlink(missing_ok=True)
-            raise
+    """Write ``data`` and its digest so that a crash leaves either the old file or the new.
+
+    The data goes first: a crash between the two writes leaves a digest that does not
+    match, which readers treat as a missing file.
+    """
+    write_bytes_atomic(path, data)
+    write_bytes_atomic(path.with_name(path.name + ".sha256"), _digest(data).encode())
 
 
 def read_verified(path: Path) -> bytes | None:

@@ -12,13 +12,50 @@ IK plus reset) and the reward depends only on where the arm is, as in the paper.
 
 from __future__ import annotations
 
+import contextlib
+import os
+import sys
 from collections.abc import Iterator, Sequence
 from contextlib import contextmanager
 
 import numpy as np
-import pybullet
-import pybullet_data
-from pybullet_utils.bullet_client import BulletClient
+
+
+def _libc_fflush() -> None:
+    import ctypes
+
+    # without a libc symbol table the banner just shows
+    with contextlib.suppress(OSError, AttributeError):
+        ctypes.CDLL(None).fflush(None)
+
+
+@contextmanager
+def _quiet_c_stdout() -> Iterator[None]:
+    """Send C-level writes to fd 1 to /dev/null: pybullet's C code prints its build banner
+    on import and ``argv[0]=`` on every connect, hundreds of lines over a study's progress
+    bar. Python's own ``sys.stdout`` is flushed first and restored in ``finally``."""
+    try:
+        fd = sys.stdout.fileno()
+    except (AttributeError, OSError, ValueError):  # no real fd (e.g. captured): nothing to do
+        yield
+        return
+    sys.stdout.flush()
+    saved = os.dup(fd)
+    devnull = os.open(os.devnull, os.O_WRONLY)
+    try:
+        os.dup2(devnull, fd)
+        yield
+    finally:
+        _libc_fflush()  # C stdio buffers what it printed; flush it while fd 1 is /dev/null
+        os.dup2(saved, fd)
+        os.close(devnull)
+        os.close(saved)
+
+
+with _quiet_c_stdout():
+    import pybullet
+import pybullet_data  # noqa: E402
+from pybullet_utils.bullet_client import BulletClient  # noqa: E402
 
 
 def data_path() -> str:
@@ -30,7 +67,8 @@ class Simulator:
     """A DIRECT-mode PyBullet client holding named bodies. Not thread-safe; cheap to create."""
 
     def __init__(self) -> None:
-        self._client = BulletClient(connection_mode=pybullet.DIRECT)
+        with _quiet_c_stdout():
+            self._client = BulletClient(connection_mode=pybullet.DIRECT)
         self._client.setAdditionalSearchPath(data_path())
         self._bodies: dict[str, int] = {}
         self._limits: dict[str, tuple[np.ndarray, np.ndarray]] = {}

@@ -17,13 +17,14 @@ import hashlib
 import io
 import json
 import os
-import tempfile
 from pathlib import Path
 from typing import Any, TypeVar
 
 import numpy as np
 import torch
 from torch import nn
+
+from vpopt.atomic import write_bytes_atomic
 
 _MAGIC = b"VPOPT-CKPT\n"
 _FORMAT = 1
@@ -68,20 +69,7 @@ def save_checkpoint(path: str | os.PathLike[str], model: nn.Module,
     Written to a temporary file in the same folder, fsynced, then ``os.replace``d, so a
     reader never sees a half-written file under ``path``. Returns the path.
     """
-    path = Path(path)
-    data = _encode(model, meta)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "wb") as fh:
-            fh.write(data)
-            fh.flush()
-            os.fsync(fh.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
-    return path
+    return write_bytes_atomic(path, _encode(model, meta))
 
 
 def _read_payload(path: Path) -> dict[str, Any]:
