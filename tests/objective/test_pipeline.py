@@ -84,13 +84,19 @@ def test_run_killed_in_controller_stage_resumes_with_same_score(tmp_path):
     cmd = [sys.executable, "-c", KILL_SCRIPT]
     proc = subprocess.Popen([*cmd, str(killed_dir)], stdout=subprocess.PIPE, text=True)
     deadline = time.time() + 120
-    while not list(killed_dir.glob("*/cma.pkl")):
+
+    def checkpoint():
+        # the state file and its digest sidecar land one after the other: wait for both
+        paths = list(killed_dir.glob("*/cma.pkl"))
+        return cmaes.load_state(paths[0]) if paths else None
+
+    while checkpoint() is None:
         assert proc.poll() is None and time.time() < deadline, "run ended before the CMA stage"
         time.sleep(0.05)
     os.kill(proc.pid, signal.SIGKILL)
     proc.wait()
-    state = cmaes.load_state(next(killed_dir.glob("*/cma.pkl")))
-    assert 0 < state.generation < 14
+    state = checkpoint()
+    assert state is not None and 0 < state.generation < 14
     resumed = subprocess.run([*cmd, str(killed_dir)], capture_output=True, text=True, check=True)
     clean = subprocess.run([*cmd, str(clean_dir)], capture_output=True, text=True, check=True)
     assert _score_of(resumed.stdout) == _score_of(clean.stdout)
