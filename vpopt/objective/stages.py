@@ -8,6 +8,7 @@ fresh upstream result.
 from __future__ import annotations
 
 import time
+from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
@@ -55,32 +56,33 @@ def data_stage(run_dir: Path, viewpoint: Viewpoint, scene: SceneConfig, budget: 
     return data, float(data["seconds"])
 
 
-def _load(path: Path, cls: type):
+def _model_stage(run_dir: Path, name: str, cls: type, bars: Bars, epochs: int,
+                 train: Callable[[Callable[..., None]], tuple]) -> tuple:
+    """Load ``run_dir/name`` if it verifies, else ``train(tick)`` under an epoch bar and save.
+
+    Returns ``(model in eval mode, meta)``; meta holds the training seconds and history.
+    """
+    path = run_dir / name
     try:
-        return load_checkpoint(path, cls)
+        model, meta = load_checkpoint(path, cls)
+        return model.eval(), meta
     except (FileNotFoundError, CorruptCheckpointError):
-        return None
-
-
-def _epoch_bar(bars: Bars, stage: str, epochs: int):
-    return bars.bar(stage, epochs, "epoch")
+        invalidate_from(run_dir, name)
+    start = time.perf_counter()
+    with bars.bar(cls.__name__, epochs, "epoch") as tick:
+        model, history = train(tick)
+    meta = {"seconds": time.perf_counter() - start, "history": history}
+    save_checkpoint(path, model, meta)
+    return model.eval(), meta
 
 
 def vae_stage(run_dir: Path, data: dict, train_idx: np.ndarray, held_idx: np.ndarray,
               budget: Budget, seed: int, bars: Bars) -> tuple[VAE, dict]:
-    path = run_dir / "vae.ckpt"
-    loaded = _load(path, VAE)
-    if loaded is not None:
-        return loaded[0].eval(), loaded[1]
-    invalidate_from(run_dir, "vae.ckpt")
-    start = time.perf_counter()
-    with _epoch_bar(bars, "VAE", budget.vae_epochs) as tick:
-        model, history = train_vae(data["frames"][train_idx], data["frames"][held_idx], budget,
-                                   seed, lambda e, n, m: tick(heldout=f"{m['heldout_loss']:.1f}"),
-                                   check_collapse=budget.check_collapse)
-    meta = {"seconds": time.perf_counter() - start, "history": history}
-    save_checkpoint(path, model, meta)
-    return model.eval(), meta
+    frames = data["frames"]
+    return _model_stage(run_dir, "vae.ckpt", VAE, bars, budget.vae_epochs, lambda tick: train_vae(
+        frames[train_idx], frames[held_idx], budget, seed,
+        lambda e, n, m: tick(heldout=f"{m['heldout_loss']:.1f}"),
+        check_collapse=budget.check_collapse))
 
 
 def latents(vae: VAE, frames: np.ndarray) -> np.ndarray:
@@ -107,20 +109,12 @@ def probe(z: np.ndarray, data: dict, train_idx: np.ndarray, held_idx: np.ndarray
 
 def mdrnn_stage(run_dir: Path, z: np.ndarray, data: dict, train_idx: np.ndarray,
                 held_idx: np.ndarray, budget: Budget, seed: int, bars: Bars) -> tuple[MDRNN, dict]:
-    path = run_dir / "mdrnn.ckpt"
-    loaded = _load(path, MDRNN)
-    if loaded is not None:
-        return loaded[0].eval(), loaded[1]
-    invalidate_from(run_dir, "mdrnn.ckpt")
-    start = time.perf_counter()
     a, r = data["actions"], data["rewards"]
-    with _epoch_bar(bars, "MDN-RNN", budget.mdrnn_epochs) as tick:
-        model, history = train_mdrnn(z[train_idx], a[train_idx], r[train_idx], z[held_idx],
-                                     a[held_idx], r[held_idx], budget, seed,
-                                     lambda e, n, m: tick(heldout=f"{m['heldout_loss']:.2f}"))
-    meta = {"seconds": time.perf_counter() - start, "history": history}
-    save_checkpoint(path, model, meta)
-    return model.eval(), meta
+    return _model_stage(run_dir, "mdrnn.ckpt", MDRNN, bars, budget.mdrnn_epochs,
+                        lambda tick: train_mdrnn(
+                            z[train_idx], a[train_idx], r[train_idx], z[held_idx], a[held_idx],
+                            r[held_idx], budget, seed,
+                            lambda e, n, m: tick(heldout=f"{m['heldout_loss']:.2f}")))
 
 
 def controller_stage(run_dir: Path, viewpoint: Viewpoint, scene: SceneConfig, vae: VAE,
