@@ -114,6 +114,21 @@ def get_budget(name: str, **overrides: Any) -> Budget:
     return changed
 
 
+def budget_from_table(values: dict[str, Any], default_preset: str) -> Budget:
+    """A study or grid file's ``[budget]`` table: ``preset`` plus field overrides.
+
+    Errors are prefixed with ``[budget]`` so they point at the table in the file.
+    """
+    values = dict(values)
+    preset = values.pop("preset", default_preset)
+    try:
+        if not isinstance(preset, str):
+            raise ValueError(f"preset must be a string, got {preset!r}")
+        return get_budget(preset, **values)
+    except ValueError as exc:
+        raise ValueError(f"[budget] {exc}") from None
+
+
 def budget_from_dict(data: dict[str, Any]) -> Budget:
     """Inverse of ``Budget.to_dict`` (for cached results)."""
     return Budget(**data)

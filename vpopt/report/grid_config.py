@@ -30,7 +30,7 @@ from pathlib import Path
 from typing import Any
 
 from vpopt.config import doc, read_toml, replace_checked
-from vpopt.objective.budget import Budget, get_budget
+from vpopt.objective.budget import Budget, budget_from_table, get_budget
 from vpopt.scene.config import SceneConfig
 from vpopt.scene.viewpoint import DEFAULT_RADIUS, PAPER_GRID, Viewpoint
 
@@ -197,15 +197,6 @@ def _section(cls: type, name: str, values: dict[str, Any]) -> Any:
         raise ValueError(f"[{name}] {exc}") from None
 
 
-def _budget(values: dict[str, Any]) -> Budget:
-    preset = values.pop("preset", "paper")
-    _require(isinstance(preset, str), f"[budget] preset must be a string, got {preset!r}")
-    try:
-        return get_budget(preset, **values)
-    except ValueError as exc:
-        raise ValueError(f"[budget] {exc}") from None
-
-
 def from_dict(data: dict[str, Any], *, default_name: str = "table3") -> GridConfig:
     """A validated :class:`GridConfig` from a parsed grid file (``dict`` as from TOML)."""
     data = dict(data)
@@ -220,7 +211,7 @@ def from_dict(data: dict[str, Any], *, default_name: str = "table3") -> GridConf
         _require(key not in data, f"unknown GridConfig key {key!r} (set by the loader)")
     data.setdefault("name", default_name)
     nested = {"grid": _section(GridSpec, "grid", tables["grid"]),
-              "budget": _budget(tables["budget"]),
+              "budget": budget_from_table(tables["budget"], "paper"),
               "scene": _section(SceneConfig, "scene", tables["scene"]),
               "stats": _section(StatsSpec, "stats", tables["stats"])}
     base = replace_checked(GridConfig(), data)

@@ -33,7 +33,7 @@ from typing import Any
 import numpy as np
 
 from vpopt.config import doc, read_toml, replace_checked
-from vpopt.objective.budget import Budget, get_budget
+from vpopt.objective.budget import Budget, budget_from_table, get_budget
 from vpopt.scene.config import SceneConfig
 from vpopt.scene.viewpoint import PAPER_GRID
 from vpopt.search.space import SearchSpace
@@ -246,15 +246,6 @@ def _build(cls: type, section: str, values: dict[str, Any]) -> Any:
                          ) from None
 
 
-def _budget(values: dict[str, Any]) -> Budget:
-    preset = values.pop("preset", "quick")
-    _require(isinstance(preset, str), f"[budget] preset must be a string, got {preset!r}")
-    try:
-        return get_budget(preset, **values)
-    except ValueError as exc:
-        raise ValueError(f"[budget] {exc}") from None
-
-
 def from_dict(data: dict[str, Any], *, default_name: str = "study") -> StudyConfig:
     """A validated :class:`StudyConfig` from a parsed study file (``dict`` as from TOML)."""
     data = dict(data)
@@ -267,7 +258,7 @@ def from_dict(data: dict[str, Any], *, default_name: str = "study") -> StudyConf
     nested = {
         "search": _build(SearchSpace, "search", tables["search"]),
         "sampler": _build(SamplerConfig, "sampler", tables["sampler"]),
-        "budget": _budget(tables["budget"]),
+        "budget": budget_from_table(tables["budget"], "quick"),
         "scene": _build(SceneConfig, "scene", tables["scene"]),
         "storage": _build(StorageConfig, "storage", tables["storage"]),
         "confirm": _build(ConfirmConfig, "confirm", tables["confirm"]),
