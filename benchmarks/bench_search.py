@@ -6,14 +6,19 @@ repetition's fixed seed list) and, after 10, 20 and 40 trials, takes the study's
 recommendation (argmax of the sphere-GP posterior mean, as ``vpopt study`` does; best
 evaluated point by posterior mean for the grid). Simple regret is reported two ways:
 
-- ``angle``: great-circle distance in degrees from the recommendation to the optimum;
-- ``gap``: expected-score gap ``f(optimum) - f(recommendation)`` (noise-free).
+- ``angle``: great-circle distance in degrees from the recommendation to the nearest
+  optimum (``twin_peaks`` has two);
+- ``gap``: expected-score gap ``f(optimum) - f(recommendation)`` (noise-free);
+- ``hit``: share of repetitions in which some trial came within 10 degrees of an optimum.
 
 Each cell is the mean over repetitions with a 95% t-interval (``vpopt.stats``).
+Two blocks of repetitions: ``tuning`` (0 .. reps-1, the defaults were chosen on these)
+and ``held-out`` (1000 .. 1000+reps-1, never looked at while choosing). ``--block``
+picks one or both.
 
-    python benchmarks/bench_search.py                # 20 reps, all samplers, ~minutes
-    python benchmarks/bench_search.py --reps 3 --samplers sphere-gp random   # quick look
-    python benchmarks/bench_search.py --first-rep 100   # held-out repetitions
+    python benchmarks/bench_search.py                      # both blocks, 30 reps each
+    python benchmarks/bench_search.py --block held-out --samplers sphere-gp random tpe
+    python benchmarks/bench_search.py --warm-start --samplers sphere-gp   # paper points first
 """
 
 from __future__ import annotations
@@ -34,12 +39,17 @@ from vpopt.search.space import SearchSpace, angular_distance
 from vpopt.search.synthetic import LANDSCAPES, simulate
 from vpopt.stats import mean_interval
 
-SAMPLERS = ("sphere-gp", "tpe", "gp", "random", "grid")
+SAMPLERS = ("sphere-gp", "tpe", "random", "grid")
 CHECKPOINTS = (10, 20, 40)
+BLOCKS = {"tuning": 0, "held-out": 1000}
 
 
-def one_run(objective: str, sampler_name: str, rep: int, checkpoints: tuple[int, ...]
-            ) -> list[dict[str, Any]]:
+def _nearest(theta: float, phi: float, optima: list[Any]) -> float:
+    return min(float(angular_distance([[theta, phi]], [[o.theta, o.phi]])[0]) for o in optima)
+
+
+def one_run(objective: str, sampler_name: str, rep: int, checkpoints: tuple[int, ...],
+            warm_start: bool = False) -> list[dict[str, Any]]:
     """Regrets of one repetition at each checkpoint (rows of the results frame)."""
     import optuna
 
@@ -48,19 +58,22 @@ def one_run(objective: str, sampler_name: str, rep: int, checkpoints: tuple[int,
     landscape, space = LANDSCAPES[objective], SearchSpace()
     sampler = make_sampler(SamplerConfig(name=sampler_name), space, seed=rep)
     t0 = time.perf_counter()
+    trials: list[Any] = []
     recs = simulate(landscape, sampler, max(checkpoints), space=space,
                     seeds=(1000 + 2 * rep, 1001 + 2 * rep), checkpoints=checkpoints,
-                    evaluated_only=sampler_name == "grid", recommend_seed=rep)
+                    evaluated_only=sampler_name == "grid", recommend_seed=rep,
+                    warm_start=warm_start and sampler_name != "grid", trials_out=trials)
     wall = time.perf_counter() - t0
-    opt = landscape.optimum
-    best = float(landscape.expected(opt.theta, opt.phi))
+    optima = landscape.optima
+    best = max(float(landscape.expected(o.theta, o.phi)) for o in optima)
     rows, last = [], None
     for n in checkpoints:
         last = recs.get(n, last)  # the grid stops at six trials: carry its answer forward
-        angle = float(angular_distance([[last.theta, last.phi]], [[opt.theta, opt.phi]])[0])
-        gap = best - float(landscape.expected(last.theta, last.phi))
+        seen = [_nearest(t.params["theta"], t.params["phi"], optima) for t in trials[:n]]
         rows.append({"objective": objective, "sampler": sampler_name, "rep": rep,
-                     "n_trials": n, "angle": angle, "gap": gap, "wall_s": wall})
+                     "n_trials": n, "angle": _nearest(last.theta, last.phi, optima),
+                     "gap": best - float(landscape.expected(last.theta, last.phi)),
+                     "hit": float(min(seen) < 10.0), "wall_s": wall})
     return rows
 
 
@@ -72,46 +85,62 @@ def cell(values: pd.Series) -> str:
 def table(frame: pd.DataFrame, objective: str, checkpoints: tuple[int, ...]) -> str:
     """Markdown table of one objective: angle and gap per sampler and checkpoint."""
     sub = frame[frame.objective == objective]
-    head = ["sampler"] + [f"angle @{n}" for n in checkpoints] + [f"gap @{n}" for n in checkpoints]
+    head = (["sampler"] + [f"angle @{n}" for n in checkpoints]
+            + [f"gap @{n}" for n in checkpoints] + [f"hit @{n}" for n in checkpoints])
     lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
     for name in dict.fromkeys(sub.sampler):
         s = sub[sub.sampler == name]
         angles = [cell(s[s.n_trials == n].angle) for n in checkpoints]
         gaps = [cell(s[s.n_trials == n].gap) for n in checkpoints]
+        hits = [f"{s[s.n_trials == n].hit.mean():.2f}" for n in checkpoints]
         label = f"{name} (6 points)" if name == "grid" else name
-        lines.append("| " + " | ".join([label, *angles, *gaps]) + " |")
+        lines.append("| " + " | ".join([label, *angles, *gaps, *hits]) + " |")
     return "\n".join(lines)
+
+
+def run_block(args: argparse.Namespace, first: int) -> pd.DataFrame:
+    reps = range(first, first + args.reps)
+    jobs = [(o, s, r) for o in args.objectives for s in args.samplers for r in reps]
+    with joblib.parallel_config(backend="loky", inner_max_num_threads=1):
+        out = joblib.Parallel(n_jobs=args.n_jobs)(
+            joblib.delayed(one_run)(o, s, r, CHECKPOINTS, args.warm_start)
+            for o, s, r in jobs)
+    return pd.DataFrame([row for rows in out for row in rows])
 
 
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--reps", type=int, default=20)
-    parser.add_argument("--first-rep", type=int, default=0,
-                        help="repetition seeds are first-rep .. first-rep + reps - 1")
+    parser.add_argument("--reps", type=int, default=30)
+    parser.add_argument("--block", choices=[*BLOCKS, "both"], default="both")
     parser.add_argument("--samplers", nargs="+", default=list(SAMPLERS))
     parser.add_argument("--objectives", nargs="+", default=list(LANDSCAPES))
+    parser.add_argument("--warm-start", action="store_true",
+                        help="enqueue the paper's six viewpoints first (as studies do)")
     parser.add_argument("--n-jobs", type=int, default=2)
     parser.add_argument("--csv", help="also write the per-repetition rows here")
     args = parser.parse_args(argv)
-    reps = range(args.first_rep, args.first_rep + args.reps)
-    jobs = [(o, s, r) for o in args.objectives for s in args.samplers for r in reps]
-    t0 = time.perf_counter()
-    with joblib.parallel_config(backend="loky", inner_max_num_threads=1):
-        out = joblib.Parallel(n_jobs=args.n_jobs)(
-            joblib.delayed(one_run)(o, s, r, CHECKPOINTS) for o, s, r in jobs)
-    frame = pd.DataFrame([row for rows in out for row in rows])
+    blocks = list(BLOCKS) if args.block == "both" else [args.block]
+    frames = []
+    for block in blocks:
+        t0 = time.perf_counter()
+        frame = run_block(args, BLOCKS[block])
+        frame.insert(0, "block", block)
+        frames.append(frame)
+        first = BLOCKS[block]
+        print(f"# bench_search, {block} block: reps {first}..{first + args.reps - 1}, "
+              f"warm start {'on' if args.warm_start else 'off'}, {platform.machine()}, "
+              f"{joblib.cpu_count()} cores, {time.perf_counter() - t0:.0f} s wall\n")
+        for objective in args.objectives:
+            opts = " and ".join(f"theta={o.theta:g} phi={o.phi:g}"
+                                for o in LANDSCAPES[objective].optima)
+            print(f"## {objective} (optimum {opts}); angle in degrees, gap in score "
+                  "units, hit = share of reps with a trial within 10 degrees\n")
+            print(table(frame, objective, CHECKPOINTS) + "\n")
+        per_run = frame.groupby("sampler").wall_s.mean()
+        print("mean wall seconds per 40-trial run: "
+              + ", ".join(f"{k} {v:.1f}" for k, v in per_run.items()) + "\n", flush=True)
     if args.csv:
-        frame.to_csv(args.csv, index=False)
-    print(f"# bench_search: {args.reps} reps from {args.first_rep}, {platform.machine()}, "
-          f"{joblib.cpu_count()} cores, {time.perf_counter() - t0:.0f} s wall\n")
-    for objective in args.objectives:
-        opt = LANDSCAPES[objective].optimum
-        print(f"## {objective} (optimum theta={opt.theta:g} phi={opt.phi:g}); "
-              "angle in degrees, gap in score units\n")
-        print(table(frame, objective, CHECKPOINTS) + "\n")
-    per_run = frame.groupby("sampler").wall_s.mean()
-    print("mean wall seconds per 40-trial run: "
-          + ", ".join(f"{k} {v:.1f}" for k, v in per_run.items()))
+        pd.concat(frames).to_csv(args.csv, index=False)
     return 0
 
 

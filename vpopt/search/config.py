@@ -64,8 +64,11 @@ class SamplerConfig:
         "improvement over the best posterior mean)", default="ucb")
     ucb_beta: float = doc("sphere-gp: exploration weight of ucb (mean + beta * sd)", default=3.0)
     explore_every: int = doc(
-        "sphere-gp: every k-th trial goes where the model is least certain (0: never)",
-        default=4)
+        "sphere-gp: every k-th trial is a global step into the least explored cap "
+        "(0: never)", default=2)
+    explore_lengthscale: float = doc(
+        "sphere-gp: length scale (degrees of arc) of the global step's model: the "
+        "smallest feature it looks for", default=15.0)
 
     def __post_init__(self) -> None:
         _require(self.name in SAMPLER_NAMES, f"sampler.name: unknown sampler {self.name!r}; "
@@ -79,6 +82,9 @@ class SamplerConfig:
         _require(self.ucb_beta >= 0, f"sampler.ucb_beta must be >= 0, got {self.ucb_beta!r}")
         _require(self.explore_every >= 0,
                  f"sampler.explore_every must be >= 0, got {self.explore_every!r}")
+        _require(2.0 <= self.explore_lengthscale <= 90.0,
+                 "sampler.explore_lengthscale must be in [2, 90] degrees, got "
+                 f"{self.explore_lengthscale!r}")
 
 
 @dataclass(frozen=True)

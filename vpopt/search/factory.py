@@ -27,7 +27,8 @@ Factory = Callable[["SamplerConfig", SearchSpace, int], optuna.samplers.BaseSamp
 def _sphere(cfg: SamplerConfig, space: SearchSpace, seed: int) -> optuna.samplers.BaseSampler:
     return SphereGPSampler(seed=seed, n_startup_trials=cfg.n_startup_trials,
                            n_candidates=cfg.n_candidates, acquisition=cfg.acquisition,
-                           ucb_beta=cfg.ucb_beta, explore_every=cfg.explore_every)
+                           ucb_beta=cfg.ucb_beta, explore_every=cfg.explore_every,
+                           explore_lengthscale=cfg.explore_lengthscale)
 
 
 def _tpe(cfg: SamplerConfig, space: SearchSpace, seed: int) -> optuna.samplers.BaseSampler:

@@ -29,48 +29,70 @@ from threadpoolctl import threadpool_limits
 from vpopt.search.space import Zone, angular_distance
 
 
-def _kernel() -> object:
+def chord(arc_deg: float) -> float:
+    """The chord (unit-vector distance) of an arc of ``arc_deg`` degrees."""
+    return 2.0 * float(np.sin(np.radians(arc_deg) / 2.0))
+
+
+def _kernel(lengthscale: float | None) -> object:
     # Length scale is a chord: 0.05 is ~3 degrees of arc, 2 spans the sphere. Noise is in
     # units of the standardised trial values, so 1.0 would mean "all noise".
-    return (ConstantKernel(1.0, (1e-2, 1e2))
-            * Matern(length_scale=0.5, length_scale_bounds=(0.05, 2.0), nu=2.5)
+    matern = (Matern(length_scale=0.3, length_scale_bounds=(0.05, 2.0), nu=2.5)
+              if lengthscale is None else
+              Matern(length_scale=lengthscale, length_scale_bounds="fixed", nu=2.5))
+    return (ConstantKernel(1.0, (1e-2, 1e2)) * matern
             + WhiteKernel(noise_level=0.1, noise_level_bounds=(1e-4, 1.0)))
 
 
 #: Log-normal priors on the kernel's log-hyperparameters, in ``kernel.theta`` order
-#: (signal variance, length scale, noise variance): medians 1, 0.5 chord (~30 degrees)
+#: (signal variance, length scale, noise variance): medians 1, 0.25 chord (~14 degrees)
 #: and 0.1. With ten noisy trials the plain likelihood is often maximised by a
 #: degenerate "all noise, no structure" fit (length scale at its lower bound, noise at
 #: its upper bound); the priors make the fit a MAP estimate that stays sensible there
-#: and that the data overrule as trials accumulate.
-_PRIOR_MEAN = np.log([1.0, 0.5, 0.1])
+#: and that the data overrule as trials accumulate. The length-scale prior admits
+#: 5-10 degree features (its 10% quantile is ~6 degrees); a median of 30 degrees (the
+#: first release) let a broad hill convince the model that nothing narrow exists.
+_PRIOR_MEAN = np.log([1.0, 0.25, 0.1])
 _PRIOR_SD = np.array([1.0, 0.75, 1.5])
 
 
-def _map_optimizer(obj_func: Any, initial_theta: np.ndarray, bounds: np.ndarray
-                   ) -> tuple[np.ndarray, float]:
-    """sklearn's optimizer hook: L-BFGS-B on the negative log posterior, not likelihood."""
-    def objective(theta: np.ndarray) -> tuple[float, np.ndarray]:
-        nll, grad = obj_func(theta, eval_gradient=True)
-        z = (theta - _PRIOR_MEAN) / _PRIOR_SD
-        return nll + 0.5 * float(z @ z), grad + z / _PRIOR_SD
+def _map_optimizer(free: np.ndarray) -> Any:
+    """sklearn's optimizer hook: L-BFGS-B on the negative log posterior, not likelihood.
 
-    res = minimize(objective, initial_theta, jac=True, method="L-BFGS-B", bounds=bounds)
-    return res.x, float(res.fun)
+    ``free`` selects the prior entries of the kernel's free hyperparameters (a fixed
+    length scale drops out of ``kernel.theta``).
+    """
+    mu, sd = _PRIOR_MEAN[free], _PRIOR_SD[free]
+
+    def optimizer(obj_func: Any, initial_theta: np.ndarray, bounds: np.ndarray
+                  ) -> tuple[np.ndarray, float]:
+        def objective(theta: np.ndarray) -> tuple[float, np.ndarray]:
+            nll, grad = obj_func(theta, eval_gradient=True)
+            z = (theta - mu) / sd
+            return nll + 0.5 * float(z @ z), grad + z / sd
+
+        res = minimize(objective, initial_theta, jac=True, method="L-BFGS-B",
+                       bounds=bounds)
+        return res.x, float(res.fun)
+    return optimizer
 
 
 class SphereGP:
     """GP regression of trial values on viewpoints of a :class:`Zone`.
 
     ``fit(points, values)`` standardises ``values`` and fits the kernel hyperparameters by
-    maximum marginal likelihood (``n_restarts`` random restarts drawn from
-    ``random_state``, so a fit is a deterministic function of its inputs).
+    MAP (``n_restarts`` random restarts drawn from ``random_state``, so a fit is a
+    deterministic function of its inputs). ``lengthscale_deg`` fixes the length scale
+    at that arc (signal and noise are still fitted): the sampler's global step uses a
+    short fixed one so that unexplored caps stay uncertain.
     """
 
-    def __init__(self, zone: Zone, random_state: int = 0, n_restarts: int = 2) -> None:
+    def __init__(self, zone: Zone, random_state: int = 0, n_restarts: int = 2,
+                 lengthscale_deg: float | None = None) -> None:
         self.zone = zone
         self.random_state = int(random_state)
         self.n_restarts = n_restarts
+        self.lengthscale_deg = lengthscale_deg
         self._gp: GaussianProcessRegressor | None = None
         self._mean = 0.0
         self._scale = 1.0
@@ -81,8 +103,11 @@ class SphereGP:
             raise ValueError("SphereGP.fit needs at least one complete trial")
         self._mean = float(y.mean())
         self._scale = float(y.std()) or 1.0
+        fixed = self.lengthscale_deg is not None
+        free = np.array([True, not fixed, True])
         self._gp = GaussianProcessRegressor(
-            kernel=_kernel(), alpha=1e-8, normalize_y=False, optimizer=_map_optimizer,
+            kernel=_kernel(chord(self.lengthscale_deg) if fixed else None), alpha=1e-8,
+            normalize_y=False, optimizer=_map_optimizer(free),
             n_restarts_optimizer=self.n_restarts if len(y) > 2 else 0,
             random_state=self.random_state)
         # One BLAS thread: these matrices are tiny and threads cost 10x (measured).
@@ -104,7 +129,7 @@ class SphereGP:
         mean, _ = self.predict(points)
         x = np.vstack([gp.X_train_, self.zone.features(points)])
         y = np.concatenate([gp.y_train_, (mean - self._mean) / self._scale])
-        other = SphereGP(self.zone, self.random_state, self.n_restarts)
+        other = SphereGP(self.zone, self.random_state, self.n_restarts, self.lengthscale_deg)
         other._mean, other._scale = self._mean, self._scale
         other._gp = GaussianProcessRegressor(kernel=gp.kernel_, alpha=1e-8, optimizer=None)
         with threadpool_limits(1):
@@ -123,6 +148,11 @@ class SphereGP:
     def noise_variance(self) -> float:
         """Learned white-noise variance in standardised units."""
         return float(self._require().kernel_.k2.noise_level)
+
+    @property
+    def lengthscale(self) -> float:
+        """The fitted (or fixed) length scale as a chord."""
+        return float(self._require().kernel_.k1.k2.length_scale)
 
     @property
     def noise_sd(self) -> float:

@@ -11,20 +11,25 @@ One proposal:
    ``trial.number`` of the zone's scrambled Sobol sequence (area-uniform on the sphere).
    Indexing by trial number, not by a counter, keeps workers that share a study from
    proposing the same point.
-2. Otherwise fit the GP to the complete trials (MAP hyperparameters, learned noise),
-   condition it on trials still running elsewhere (kriging believer: they are
-   "observed" at their posterior mean, so concurrent workers spread out), and maximise
-   the acquisition over ``n_candidates`` Sobol points of the zone plus Gaussian
-   perturbations of the three best points by posterior mean; the winner is refined by a
-   second, tighter round of perturbations. Acquisitions, both on the *latent* (noise-
-   free) posterior so a lucky observation is not chased: ``"ucb"`` (default),
-   ``mean + ucb_beta * sd``; ``"ei"``, expected improvement over the best posterior
-   mean at the evaluated points.
-3. Every ``explore_every``-th trial (by number) instead goes to the candidate with the
-   largest posterior sd. A GP fitted to one hill is confident about everything it has
-   not seen; without these points the search can sit on a secondary hill for 40 trials
-   (measured: ``benchmarks/bench_search.py``, ``docs/search.md``). They also sharpen the
-   model the recommendation is read from.
+2. Otherwise every ``explore_every``-th trial (by number) is a *global step*: the point
+   of largest latent posterior sd under a GP whose length scale is fixed at
+   ``explore_lengthscale`` degrees (signal and noise fitted). Under that model a cap
+   with no trial in it is uncertain whatever a broad hill elsewhere says, so these
+   points fill the sphere's empty caps at the scale of a narrow optimum. (The first
+   release maximised the sd of the fitted model instead; fitted to a broad hill, that
+   model is confident everywhere and sent the point to the zone's edge.)
+3. The other trials are *local steps*: fit the GP (MAP hyperparameters, a length-scale
+   prior admitting 5-10 degree features, learned noise) and maximise the acquisition
+   over ``n_candidates`` Sobol points plus trust regions (Gaussian perturbations of 2, 6
+   and 15 degrees) around the three best trials by posterior mean and the three best by
+   observed value; the winner is refined by a second, tighter round. Acquisitions, on
+   the *latent* (noise-free) posterior so a lucky observation is not chased: ``"ucb"``
+   (default), ``mean + ucb_beta * sd``; ``"ei"``, expected improvement over the best
+   posterior mean at the evaluated points.
+4. Both steps condition on trials still running elsewhere (kriging believer: they are
+   "observed" at their posterior mean), so concurrent workers spread out.
+
+Measured in ``benchmarks/bench_search.py`` (``docs/search.md``).
 """
 
 from __future__ import annotations
@@ -54,7 +59,8 @@ class SphereGPSampler(BaseSampler):
         n_candidates: Sobol candidates per proposal (a power of two is best).
         acquisition: ``"ucb"`` or ``"ei"``.
         ucb_beta: exploration weight of ``"ucb"``.
-        explore_every: every k-th trial maximises the posterior sd (0: never).
+        explore_every: every k-th trial is a global step (0: never).
+        explore_lengthscale: the global step's fixed length scale, degrees of arc.
 
     RNG ownership and call order (as in ``optuna/samplers/_base.py``): per trial Optuna
     calls :meth:`before_trial`, then :meth:`infer_relative_search_space` and, lazily at
@@ -76,7 +82,8 @@ class SphereGPSampler(BaseSampler):
 
     def __init__(self, *, seed: int | None = None, n_startup_trials: int = 10,
                  n_candidates: int = 1024, acquisition: str = "ucb",
-                 ucb_beta: float = 3.0, explore_every: int = 4) -> None:
+                 ucb_beta: float = 3.0, explore_every: int = 2,
+                 explore_lengthscale: float = 15.0) -> None:
         if acquisition not in ACQUISITIONS:
             raise ValueError(f"acquisition must be one of {ACQUISITIONS}, got {acquisition!r}")
         self._seed = int(np.random.SeedSequence(seed).generate_state(1)[0])
@@ -85,6 +92,7 @@ class SphereGPSampler(BaseSampler):
         self._acquisition = acquisition
         self._beta = float(ucb_beta)
         self._explore_every = int(explore_every)
+        self._explore_deg = float(explore_lengthscale)
         self._independent = RandomSampler(seed=self._seed)
         self._space = IntersectionSearchSpace()
 
@@ -132,18 +140,35 @@ class SphereGPSampler(BaseSampler):
         rng = np.random.default_rng([self._seed, number])
         x = np.array([_point(t, zone) for t in complete])
         y = np.array([t.value for t in complete], dtype=float)
+        running = np.array([_point(t, zone) for t in pending]).reshape(-1, 3)
+        k = self._explore_every
+        if k > 0 and number % k == k - 1:
+            return self._global_step(zone, x, y, running, rng)
+        return self._local_step(zone, x, y, running, rng)
+
+    def _global_step(self, zone: Zone, x: np.ndarray, y: np.ndarray, running: np.ndarray,
+                     rng: np.random.Generator) -> np.ndarray:
+        model = SphereGP(zone, random_state=int(rng.integers(2**31)), n_restarts=0,
+                         lengthscale_deg=self._explore_deg).fit(x, y)
+        model = model.condition_on(running)
+        cands = zone.qmc(self._n_candidates, int(rng.integers(2**31)))
+        _, sd = model.predict(cands)
+        return cands[int(np.argmax(sd))]
+
+    def _local_step(self, zone: Zone, x: np.ndarray, y: np.ndarray, running: np.ndarray,
+                    rng: np.random.Generator) -> np.ndarray:
         model = SphereGP(zone, random_state=int(rng.integers(2**31))).fit(x, y)
         fitted, _ = model.predict(x)
         best = float(fitted.max())
-        order = np.argsort(-fitted)
-        if pending:
-            model = model.condition_on(np.array([_point(t, zone) for t in pending]))
+        # Trust regions around the best three by posterior mean and by observed value: a
+        # lone high trial on a narrow peak's flank is where the model is most likely wrong.
+        top = x[np.unique(np.concatenate([np.argsort(-fitted)[:3], np.argsort(-y)[:3]]))]
+        model = model.condition_on(running)
         cands = np.vstack([
             zone.qmc(self._n_candidates, int(rng.integers(2**31))),
-            *[zone.perturb(x[order[:3]], s, 32, rng) for s in (2.0, 6.0, 15.0)],
+            *[zone.perturb(top, s, 32, rng) for s in (2.0, 6.0, 15.0)],
         ])
-        k = self._explore_every
-        kind = "sd" if k > 0 and number % k == k - 1 else self._acquisition
+        kind = self._acquisition
         first = cands[int(np.argmax(self._score(model, cands, best, kind)))]
         local = np.vstack([first[None, :], zone.perturb(first, 1.0, 64, rng),
                            zone.perturb(first, 3.0, 64, rng)])
@@ -152,8 +177,6 @@ class SphereGPSampler(BaseSampler):
     def _score(self, model: SphereGP, cands: np.ndarray, best: float, kind: str
                ) -> np.ndarray:
         mean, sd = model.predict(cands)
-        if kind == "sd":
-            return sd
         if kind == "ucb":
             return mean + self._beta * sd
         z = (mean - best) / sd

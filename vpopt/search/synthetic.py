@@ -26,6 +26,11 @@ Landscapes (``LANDSCAPES``; the expected score is an increasing function of
   tilt 30. The nearest paper viewpoints (a, d) are 10-12 degrees away.
 - ``narrow_peak``: a narrow optimum (width 9 degrees) at pan 210, tilt 45 beside a broad,
   lower hill around pan 60, tilt 25, which is what the paper's grid sees.
+- ``narrow_low``: a narrower optimum (width 7 degrees) low on the sphere at pan 292,
+  tilt 20, far from the paper's grid, beside a broad lower hill on the grid (pan 40,
+  tilt 42).
+- ``twin_peaks``: two equal optima (width 12 degrees) at pan 100, tilt 25 and pan 255,
+  tilt 60, on a flat floor; either peak is the answer.
 """
 
 from __future__ import annotations
@@ -64,6 +69,12 @@ class Landscape:
         theta, phi, _, _ = max(self.bumps, key=lambda b: b[3])
         return Viewpoint(theta, phi)
 
+    @property
+    def optima(self) -> list[Viewpoint]:
+        """Every highest bump's centre (two for ``twin_peaks``)."""
+        top = max(b[3] for b in self.bumps)
+        return [Viewpoint(b[0], b[1]) for b in self.bumps if b[3] == top]
+
     def expected(self, theta: np.ndarray | float, phi: np.ndarray | float) -> np.ndarray:
         """Noise-free asymptotic reward at pan/tilt (degrees), broadcasting."""
         t, f = np.radians(np.asarray(theta, float)), np.radians(np.asarray(phi, float))
@@ -95,6 +106,10 @@ LANDSCAPES: dict[str, Landscape] = {
                                                (150.0, 30.0, 35.0, 0.3))),
     "narrow_peak": Landscape("narrow_peak", ((210.0, 45.0, 9.0, 1.0),
                                              (60.0, 25.0, 50.0, 0.55))),
+    "narrow_low": Landscape("narrow_low", ((292.0, 20.0, 7.0, 1.0),
+                                           (40.0, 42.0, 45.0, 0.55))),
+    "twin_peaks": Landscape("twin_peaks", ((100.0, 25.0, 12.0, 1.0),
+                                           (255.0, 60.0, 12.0, 1.0))),
 }
 
 
@@ -180,13 +195,15 @@ def always_fails(viewpoint: Viewpoint, seed: int, budget: Budget, runs_dir: Path
 def simulate(landscape: Landscape, sampler: Any, n_trials: int, *,
              space: Any = None, seeds: tuple[int, ...] = (11, 12),
              checkpoints: tuple[int, ...] | None = None, warm_start: bool = False,
-             evaluated_only: bool = False, recommend_seed: int = 0) -> dict[int, Any]:
+             evaluated_only: bool = False, recommend_seed: int = 0,
+             trials_out: list[Any] | None = None) -> dict[int, Any]:
     """Run an in-memory Optuna study of ``landscape`` and recommend at ``checkpoints``.
 
     The trial value is the mean of ``noisy_score`` over ``seeds`` (a study's fixed seed
     list). Returns ``{n: Candidate}``: the posterior-mean recommendation
     (:func:`vpopt.search.gp.recommend`) after ``n`` complete trials, for each checkpoint
-    that was reached (a grid study stops after its six points).
+    that was reached (a grid study stops after its six points). ``trials_out``, if
+    given, receives the study's trials in order.
     """
     import optuna
 
@@ -219,6 +236,8 @@ def simulate(landscape: Landscape, sampler: Any, n_trials: int, *,
                            evaluated_only=evaluated_only)[0]
         if len(trials) < n:  # the sampler stopped the study (grid exhausted)
             break
+    if trials_out is not None:
+        trials_out.extend(study.get_trials(deepcopy=False))
     return out
 
 
