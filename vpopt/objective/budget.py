@@ -16,6 +16,12 @@ from typing import Any
 
 from vpopt.config import doc, replace_checked
 
+CONTROLLER_TRAINING = ("real", "dream")
+#: kept in step with ``vpopt.worldmodel.compute`` (which the budget must not import: the
+#: world model's layer sits below the objective's)
+DEVICES = ("auto", "cpu", "cuda")
+PRECISIONS = ("auto", "fp32", "bf16")
+
 
 @dataclass(frozen=True)
 class Budget:
@@ -52,6 +58,45 @@ class Budget:
         "fail the run if the latent probe reads the target corner below this accuracy",
         default=0.0,
     )
+    vae_attempts: int = doc(
+        "VAE trainings a run may try: a collapsed VAE is retrained from the next derived "
+        "seed; if all collapse the run is kept, scored as image-blind, status 'collapsed'",
+        default=3,
+    )
+    mdrnn_reward_weight: float = doc(
+        "weight of the reward term in the MDN-RNN loss (paper and World Models: 1); a dream "
+        "needs more, since beside the 32-d mixture likelihood an unweighted reward error "
+        "is too small to shape the LSTM",
+        default=1.0,
+    )
+    controller_training: str = doc(
+        "real: CMA-ES fitness from episodes in the PyBullet scene (the paper); dream: "
+        "from episodes rolled out inside the MDN-RNN (World Models' 'learning inside a "
+        "dream'). Logged evaluations always run in the real scene",
+        default="real",
+    )
+    dream_temperature: float = doc(
+        "temperature of the MDN-RNN's mixture when dreaming (0: the likeliest component's "
+        "mean, no sampling)",
+        default=1.0,
+    )
+    dream_rollouts: int = doc("dream episodes per corner per candidate (averaged)", default=2)
+    dream_check_every: int = doc(
+        "every N generations, rank one population in the dream and in the real scene "
+        "(Spearman) to check the dream still orders candidates as reality does",
+        default=50,
+    )
+    dream_min_spearman: float = doc(
+        "if a check's Spearman correlation falls below this, the remaining generations "
+        "train in the real scene (recorded in the result)",
+        default=0.5,
+    )
+    device: str = doc("where networks run: auto (CUDA if present), cpu, cuda", default="auto")
+    precision: str = doc(
+        "network arithmetic: auto (bf16 on CUDA or a CPU with AMX/AVX512-BF16, else fp32), "
+        "fp32, bf16. Results record the resolved value; it is part of the run's cache key",
+        default="auto",
+    )
 
     def __post_init__(self) -> None:
         for key in ("rollouts", "vae_epochs", "mdrnn_epochs", "generations", "popsize",
@@ -74,6 +119,28 @@ class Budget:
         for key in ("vae_lr", "mdrnn_lr", "sigma0"):
             if not getattr(self, key) > 0:
                 raise ValueError(f"budget.{key} must be > 0, got {getattr(self, key)!r}")
+        if self.controller_training not in CONTROLLER_TRAINING:
+            raise ValueError(f"budget.controller_training must be one of "
+                             f"{', '.join(CONTROLLER_TRAINING)}, got {self.controller_training!r}")
+        if not 0.0 <= self.dream_temperature <= 5.0:
+            raise ValueError(
+                f"budget.dream_temperature must be in [0, 5], got {self.dream_temperature!r}")
+        if not -1.0 <= self.dream_min_spearman <= 1.0:
+            raise ValueError(
+                f"budget.dream_min_spearman must be in [-1, 1], got {self.dream_min_spearman!r}")
+        for key in ("dream_rollouts", "dream_check_every", "vae_attempts"):
+            value = getattr(self, key)
+            if not isinstance(value, int) or isinstance(value, bool) or value < 1:
+                raise ValueError(f"budget.{key} must be a positive integer, got {value!r}")
+        if not 0.0 < self.mdrnn_reward_weight <= 1e4:
+            raise ValueError(
+                f"budget.mdrnn_reward_weight must be in (0, 1e4], got {self.mdrnn_reward_weight!r}")
+        if self.device not in DEVICES:
+            raise ValueError(f"budget.device must be one of {', '.join(DEVICES)}, "
+                             f"got {self.device!r}")
+        if self.precision not in PRECISIONS:
+            raise ValueError(f"budget.precision must be one of {', '.join(PRECISIONS)}, "
+                             f"got {self.precision!r}")
         if self.eval_every > self.generations:
             raise ValueError(
                 f"budget.eval_every ({self.eval_every}) exceeds generations ({self.generations})"

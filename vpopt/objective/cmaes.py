@@ -28,6 +28,8 @@ from vpopt.objective.cache import read_verified, write_atomic
 
 #: evaluate(params (P, D)) -> totals (P, E)
 Evaluate = Callable[[np.ndarray], np.ndarray]
+#: fitness(candidates (P, D), state) -> totals (P, E); may record into ``state.extra``
+Fitness = Callable[[np.ndarray, "CMAState"], np.ndarray]
 
 
 class GeneratorRandn:
@@ -45,6 +47,13 @@ class CMAState:
     es: object
     generation: int = 0
     curve: list[tuple[int, float]] = field(default_factory=list)
+    #: what a fitness records as it goes (the dream's checks); pickled with the state
+    extra: dict = field(default_factory=dict)
+
+
+def real_fitness(evaluate: Evaluate) -> Fitness:
+    """The fitness that just evaluates every candidate (in the real scene)."""
+    return lambda candidates, state: evaluate(candidates)
 
 
 def _new_state(n_params: int, budget: Budget, seed: np.random.SeedSequence) -> CMAState:
@@ -69,10 +78,13 @@ def load_state(path: Path) -> CMAState | None:
         return None
 
 
-def train(fitness: Evaluate, evaluation: Evaluate, n_params: int, budget: Budget,
+def train(fitness: Fitness, evaluation: Evaluate, n_params: int, budget: Budget,
           seed: np.random.SeedSequence, state_path: Path | None = None,
           progress: Callable[[int, float], None] | None = None) -> CMAState:
     """Run CMA-ES to ``budget.generations``, resuming from ``state_path`` if it holds a state.
+
+    ``fitness(candidates, state)`` scores a generation (``real_fitness(ev.evaluate)`` for
+    the scene); ``evaluation`` scores the logged distribution mean.
 
     ``progress(generation, last_logged_reward)`` is called after every generation.
     """
@@ -80,7 +92,7 @@ def train(fitness: Evaluate, evaluation: Evaluate, n_params: int, budget: Budget
     es = state.es
     while state.generation < budget.generations:
         candidates = es.ask()
-        totals = fitness(np.asarray(candidates))
+        totals = fitness(np.asarray(candidates), state)
         es.tell(candidates, list(-totals.mean(axis=1)))
         state.generation += 1
         if state.generation % budget.eval_every == 0:

@@ -3,7 +3,8 @@
 ``PopulationEvaluator`` owns ``P x E`` scenes (one PyBullet client each, built once and reused
 for every generation): candidate ``p``'s episode ``e`` runs in scene ``p * E + e`` with the
 target on corner ``corners[e]``. Every frame it renders all scenes, encodes the images in one
-VAE call ``(N, 3, 64, 64) -> mu (N, 32)``, computes all actions in one batched controller call
+VAE call ``(N, 3, 64, 64) -> mu (N, 32)`` (a ``FrameEncoder``: bf16 + ``channels_last``
+where the budget's precision resolves to bf16), computes all actions in one batched controller call
 ``(P, E, 288) -> (P, E, 3)``, moves every arm, and advances all LSTM states in one
 ``MDRNNCell`` step ``(N, 35) -> h (N, 256)``. Rendering stays the floor; the rest is
 amortised across the batch.
@@ -25,9 +26,10 @@ import torch
 from vpopt.scene.config import SceneConfig
 from vpopt.scene.env import ReachEnv
 from vpopt.scene.viewpoint import Viewpoint
+from vpopt.worldmodel.compute import FrameEncoder
 from vpopt.worldmodel.controller import population_actions
 from vpopt.worldmodel.mdrnn import MDRNNCell
-from vpopt.worldmodel.vae import VAE, to_float_images
+from vpopt.worldmodel.vae import VAE
 
 LATENT, HIDDEN = 32, 256
 
@@ -37,10 +39,11 @@ class PopulationEvaluator:
 
     def __init__(self, viewpoint: Viewpoint, scene: SceneConfig, vae: VAE | None,
                  cell: MDRNNCell | None, corners: Sequence[str], max_candidates: int,
-                 blind: bool = False) -> None:
+                 blind: bool = False, device: str = "cpu", precision: str = "fp32") -> None:
         if not blind and (vae is None or cell is None):
             raise ValueError("an image-based evaluator needs a VAE and an MDN-RNN cell")
-        self.scene, self.vae, self.cell, self.blind = scene, vae, cell, blind
+        self.scene, self.cell, self.blind = scene, cell, blind
+        self.encoder = None if blind else FrameEncoder(vae, device, precision)
         self.corners = list(corners)
         n = max_candidates * len(self.corners)
         self.envs = [ReachEnv(viewpoint, scene) for _ in range(n)]
@@ -65,6 +68,13 @@ class PopulationEvaluator:
         envs = self.envs[: p * e]
         return self._run(torch.from_numpy(params), envs, self.corners * p).reshape(p, e)
 
+    def first_latents(self) -> torch.Tensor:
+        """VAE means of each corner's first frame, ``(E, 32)`` (where dreams start)."""
+        if self.encoder is None:
+            raise ValueError("an image-blind evaluator has no latents")
+        images = [env.reset(corner=c) for env, c in zip(self.envs, self.corners, strict=False)]
+        return self.encoder(np.stack(images))
+
     def evaluate_naive(self, params: np.ndarray) -> np.ndarray:
         """Same totals, one candidate and one episode at a time (benchmark baseline)."""
         params = np.atleast_2d(np.asarray(params, dtype=np.float32))
@@ -85,7 +95,7 @@ class PopulationEvaluator:
             if self.blind:
                 x = zero_input
             else:
-                mu = self.vae.encode(to_float_images(np.stack(images)))[0]
+                mu = self.encoder(np.stack(images))
                 x = torch.cat([mu, h], dim=1).view(p, n // p, LATENT + HIDDEN)
             actions = population_actions(params, x, self.scene.max_step).reshape(n, 3)
             acts = actions.numpy().astype(np.float64)

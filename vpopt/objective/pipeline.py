@@ -22,6 +22,7 @@ from pathlib import Path
 
 import numpy as np
 
+from vpopt.objective import stages
 from vpopt.objective.budget import Budget
 from vpopt.objective.cache import code_version, load_json, run_key, save_json
 from vpopt.objective.data import split_rollouts
@@ -31,13 +32,23 @@ from vpopt.objective.result import RunResult, package_versions, top_quartile_mea
 from vpopt.objective.stages import STAGES
 from vpopt.scene.config import SceneConfig
 from vpopt.scene.viewpoint import Viewpoint
+from vpopt.worldmodel.compute import resolved
+from vpopt.worldmodel.train_vae import VAECollapseError
+from vpopt.worldmodel.vae import VAE
 
 _STREAMS = ("data", "split", "vae", "mdrnn", "cma")
+#: packages whose versions decide a result: part of every run's cache key, so upgrading
+#: torch or cma never reuses a run computed with the old one
+_KEYED_PACKAGES = ("torch", "pybullet", "cma", "numpy", "scipy", "scikit-learn")
 
 
 def run_payload(viewpoint: Viewpoint, seed: int, budget: Budget, scene: SceneConfig) -> dict:
+    """What decides a run's result: its cache key is the digest of this."""
+    versions = package_versions()
     return {"viewpoint": viewpoint.to_dict(), "seed": int(seed), "budget": budget.to_dict(),
-            "scene": scene.to_dict(), "code": code_version()}
+            "scene": scene.to_dict(), "code": code_version(),
+            "compute": resolved(budget.device, budget.precision),
+            "packages": {k: versions.get(k, "?") for k in _KEYED_PACKAGES}}
 
 
 def run_dir_for(viewpoint: Viewpoint, seed: int, budget: Budget, scene: SceneConfig,
@@ -46,7 +57,7 @@ def run_dir_for(viewpoint: Viewpoint, seed: int, budget: Budget, scene: SceneCon
 
 
 def _streams(seed: int) -> dict[str, np.random.SeedSequence]:
-    if not isinstance(seed, int | np.integer) or seed < 0:
+    if isinstance(seed, bool) or not isinstance(seed, int | np.integer) or seed < 0:
         raise ValueError(f"seed must be a non-negative integer, got {seed!r}")
     return dict(zip(_STREAMS, np.random.SeedSequence(int(seed)).spawn(len(_STREAMS)), strict=True))
 
@@ -55,12 +66,25 @@ def _int_seed(ss: np.random.SeedSequence) -> int:
     return int(ss.generate_state(1, np.uint32)[0])
 
 
+def _attempt_seed(ss: np.random.SeedSequence, attempt: int) -> int:
+    """Attempt 0 uses ``ss`` itself; a retry ``k`` a child keyed ``(k,)``: all derived."""
+    if attempt == 0:
+        return _int_seed(ss)
+    child = np.random.SeedSequence(ss.entropy, spawn_key=(*ss.spawn_key, attempt))
+    return _int_seed(child)
+
+
 def evaluate(viewpoint: Viewpoint, seed: int, budget: Budget, runs_dir: Path | str,
              scene: SceneConfig | None = None, progress: bool = False) -> RunResult:
-    """Score one viewpoint for one seed at one budget (the paper's Table III score)."""
-    import torch
+    """Score one viewpoint for one seed at one budget (the paper's Table III score).
 
-    from vpopt.objective import stages
+    torch and the BLAS under numpy and pycma run on one thread here whatever the caller's
+    process looks like (threadpoolctl), so a score never depends on ``n_jobs``: measured
+    before the pin, the same run gave scores differing in the 8th digit with 1 and 2
+    OpenBLAS threads.
+    """
+    import torch
+    from threadpoolctl import threadpool_limits
 
     torch.set_num_threads(1)
     scene = scene or SceneConfig()
@@ -73,32 +97,75 @@ def evaluate(viewpoint: Viewpoint, seed: int, budget: Budget, runs_dir: Path | s
         result = RunResult.from_dict(stored)
         result.cached = True
         return result
-    ss = _streams(seed)
-    bars = Bars(enabled=progress, label=f"{viewpoint.label()} seed={seed} [{budget.name}]")
     run_dir.mkdir(parents=True, exist_ok=True)
     save_json(run_dir / "run.json", payload)
-    data, t_data = stages.data_stage(run_dir, viewpoint, scene, budget, ss["data"], bars)
-    train_idx, held_idx = split_rollouts(data["corners"], budget.heldout_fraction,
-                                         np.random.default_rng(ss["split"]))
-    vae, vae_meta = stages.vae_stage(run_dir, data, train_idx, held_idx, budget,
-                                     _int_seed(ss["vae"]), bars)
-    latents = stages.latents(vae, data["frames"])
-    probe = stages.probe(latents, data, train_idx, held_idx, budget)
-    mdrnn, mdrnn_meta = stages.mdrnn_stage(run_dir, latents, data, train_idx, held_idx,
-                                           budget, _int_seed(ss["mdrnn"]), bars)
-    refs = references(scene, budget, runs_dir)
-    state, t_cma = stages.controller_stage(run_dir, viewpoint, scene, vae, mdrnn, budget,
-                                           ss["cma"], bars)
-    score = top_quartile_mean([r for _, r in state.curve])
-    result = RunResult(
-        viewpoint=viewpoint.to_dict(), seed=int(seed), budget=budget.to_dict(),
-        scene=scene.to_dict(), score=score, curve=list(state.curve),
-        timings={"data": t_data, "vae": vae_meta["seconds"], "mdrnn": mdrnn_meta["seconds"],
-                 "controller": t_cma},
-        versions=package_versions(), references=refs, normalised_score=normalise(score, refs),
-        probe=probe, run_dir=str(run_dir), cache_key=key,
-        checkpoints={name: str(run_dir / name) for name in STAGES[:4]},
-    )
+    with threadpool_limits(limits=1):
+        result = _compute(viewpoint, seed, budget, scene, runs_dir, run_dir, payload, progress)
+    result.cache_key = key
     save_json(run_dir / "result.json", result.to_dict())
     return result
 
+
+def _train_vae_with_retries(run_dir: Path, data: dict, train_idx: np.ndarray,
+                            held_idx: np.ndarray, budget: Budget, ss: np.random.SeedSequence,
+                            bars: Bars) -> tuple[VAE | None, dict, list[dict]]:
+    """The recorded rule for a collapsed VAE: retrain from a derived seed, at most
+    ``budget.vae_attempts`` times in all; ``(None, {}, collapses)`` if every attempt died."""
+    collapses: list[dict] = []
+    for attempt in range(budget.vae_attempts):
+        try:
+            vae, meta = stages.vae_stage(run_dir, data, train_idx, held_idx, budget,
+                                         _attempt_seed(ss, attempt), bars)
+            return vae, meta, collapses
+        except VAECollapseError as err:
+            collapses.append({"attempt": attempt, **{k: float(v) for k, v in err.stats.items()}})
+    return None, {}, collapses
+
+
+def _compute(viewpoint: Viewpoint, seed: int, budget: Budget, scene: SceneConfig,
+             runs_dir: Path, run_dir: Path, payload: dict, progress: bool) -> RunResult:
+    ss = _streams(seed)
+    bars = Bars(enabled=progress, label=f"{viewpoint.label()} seed={seed} [{budget.name}]")
+    data, t_data = stages.data_stage(run_dir, viewpoint, scene, budget, ss["data"], bars)
+    train_idx, held_idx = split_rollouts(data["corners"], budget.heldout_fraction,
+                                         np.random.default_rng(ss["split"]))
+    vae, vae_meta, collapses = _train_vae_with_retries(run_dir, data, train_idx, held_idx,
+                                                       budget, ss["vae"], bars)
+    refs = references(scene, budget, runs_dir)
+    common = {"viewpoint": viewpoint.to_dict(), "seed": int(seed), "budget": budget.to_dict(),
+              "scene": scene.to_dict(), "versions": package_versions(), "references": refs,
+              "run_dir": str(run_dir), "compute": payload["compute"]}
+    if vae is None:  # every attempt collapsed: the agent sees nothing, it is image-blind
+        return RunResult(score=refs["blind"], curve=[], normalised_score=0.0,
+                         status="collapsed", timings={"data": t_data},
+                         controller={"vae_collapses": collapses}, **common)
+    latents = stages.latents(vae, data["frames"], budget)
+    probe = stages.probe(latents, data, train_idx, held_idx, budget)
+    mdrnn, mdrnn_meta = stages.mdrnn_stage(run_dir, latents, data, train_idx, held_idx,
+                                           budget, _int_seed(ss["mdrnn"]), bars)
+    state, work = stages.controller_stage(run_dir, viewpoint, scene, vae, mdrnn, budget,
+                                          ss["cma"], bars)
+    score = top_quartile_mean([r for _, r in state.curve])
+    return RunResult(
+        score=score, curve=list(state.curve), probe=probe,
+        timings={"data": t_data, "vae": vae_meta["seconds"], "mdrnn": mdrnn_meta["seconds"],
+                 "controller": work["seconds"]},
+        normalised_score=normalise(score, refs),
+        checkpoints={name: str(run_dir / name) for name in STAGES[:4]},
+        controller=controller_record(budget, state, work, collapses), **common,
+    )
+
+
+def controller_record(budget: Budget, state: object, work: dict, collapses: list) -> dict:
+    """How the controller was trained: mode, dream checks, work done, VAE retries."""
+    record = {"training": budget.controller_training, "vae_collapses": collapses,
+              "frames": int(work["frames"]), "agent_steps": int(work["agent_steps"]),
+              "generations_run": int(work["generations_run"])}
+    seconds = max(work["seconds"], 1e-9)
+    record["frames_per_s"] = work["frames"] / seconds
+    dream = getattr(state, "extra", {}).get("dream")
+    if dream is not None:
+        record["dream_checks"] = [[int(g), None if rho != rho else float(rho)]
+                                  for g, rho in dream["checks"]]
+        record["dream_switched_at"] = dream["switched_at"]
+    return record

@@ -50,7 +50,7 @@ def blind_total(scene: SceneConfig, budget: Budget) -> float:
     corners = scene.target_corners
     with PopulationEvaluator(Viewpoint(0.0, 45.0), scene, None, None, corners,
                              budget.popsize, blind=True) as ev:
-        state = cmaes.train(ev.evaluate, ev.evaluate, N_PARAMS, budget,
+        state = cmaes.train(cmaes.real_fitness(ev.evaluate), ev.evaluate, N_PARAMS, budget,
                             np.random.SeedSequence(0))
     return top_quartile_mean([r for _, r in state.curve])
 

@@ -67,6 +67,12 @@ class RunResult:
     cache_key: str = ""
     objective: str = "vpopt.objective:evaluate"
     cached: bool = False
+    #: "ok", or "collapsed": every VAE attempt collapsed and the run scores as image-blind
+    status: str = "ok"
+    #: how the controller was trained (``pipeline.controller_record``)
+    controller: dict[str, Any] = field(default_factory=dict)
+    #: the resolved ``{"device", "precision"}`` the networks ran in
+    compute: dict[str, str] = field(default_factory=dict)
 
     def to_dict(self) -> dict[str, Any]:
         d = dataclasses.asdict(self)

@@ -17,17 +17,19 @@ from vpopt.objective import cmaes
 from vpopt.objective.budget import Budget
 from vpopt.objective.cache import load_npz, remove, save_npz
 from vpopt.objective.data import collect
+from vpopt.objective.dream import DreamEvaluator, DreamFitness
 from vpopt.objective.lockstep import PopulationEvaluator
 from vpopt.objective.progress import Bars
 from vpopt.objective.references import N_PARAMS
 from vpopt.scene.config import SceneConfig
 from vpopt.scene.viewpoint import Viewpoint
 from vpopt.worldmodel.checkpoint import CorruptCheckpointError, load_checkpoint, save_checkpoint
+from vpopt.worldmodel.compute import FrameEncoder
 from vpopt.worldmodel.mdrnn import MDRNN
 from vpopt.worldmodel.probe import probe_latents
 from vpopt.worldmodel.train_mdrnn import train_mdrnn
 from vpopt.worldmodel.train_vae import train_vae
-from vpopt.worldmodel.vae import VAE, encode_mean
+from vpopt.worldmodel.vae import VAE
 
 STAGES = ("data.npz", "vae.ckpt", "mdrnn.ckpt", "cma.pkl", "result.json")
 
@@ -85,9 +87,10 @@ def vae_stage(run_dir: Path, data: dict, train_idx: np.ndarray, held_idx: np.nda
         check_collapse=budget.check_collapse))
 
 
-def latents(vae: VAE, frames: np.ndarray) -> np.ndarray:
-    """VAE means for every frame, ``(R, T, 3, 64, 64) -> (R, T, 32)``."""
-    return encode_mean(vae, frames)
+def latents(vae: VAE, frames: np.ndarray, budget: Budget) -> np.ndarray:
+    """VAE means for every frame, ``(R, T, 3, 64, 64) -> (R, T, 32)``, encoded as the
+    controller's frames will be (the budget's device and precision)."""
+    return FrameEncoder(vae, budget.device, budget.precision).encode_all(frames)
 
 
 def probe(z: np.ndarray, data: dict, train_idx: np.ndarray, held_idx: np.ndarray,
@@ -119,16 +122,29 @@ def mdrnn_stage(run_dir: Path, z: np.ndarray, data: dict, train_idx: np.ndarray,
 
 def controller_stage(run_dir: Path, viewpoint: Viewpoint, scene: SceneConfig, vae: VAE,
                      mdrnn: MDRNN, budget: Budget, ss: np.random.SeedSequence,
-                     bars: Bars) -> tuple[cmaes.CMAState, float]:
+                     bars: Bars) -> tuple[cmaes.CMAState, dict]:
+    """Train the controller (in the scene or in the dream); returns the state and a record
+    of the work done (``seconds``, real ``frames``, dream ``agent_steps``)."""
     start = time.perf_counter()
     corners = scene.target_corners
-    with PopulationEvaluator(viewpoint, scene, vae, mdrnn.cell(), corners,
-                             budget.popsize) as ev:
+    cma_ss, dream_ss = ss.spawn(2) if budget.controller_training == "dream" else (ss, None)
+    with PopulationEvaluator(viewpoint, scene, vae, mdrnn.cell(), corners, budget.popsize,
+                             device=budget.device, precision=budget.precision) as ev:
+        fitness, dream = cmaes.real_fitness(ev.evaluate), None
+        if dream_ss is not None:
+            dream = DreamEvaluator(mdrnn, ev.first_latents(), scene.max_step,
+                                   scene.episode_frames, budget.dream_temperature,
+                                   budget.dream_rollouts,
+                                   int(dream_ss.generate_state(1, np.uint32)[0]))
+            fitness = DreamFitness(dream, ev.evaluate, budget)
         resumed = cmaes.load_state(run_dir / "cma.pkl")
         done = resumed.generation if resumed else 0
         with bars.bar("CMA-ES", budget.generations, "gen") as tick:
             tick(done)
-            state = cmaes.train(ev.evaluate, ev.evaluate, N_PARAMS, budget, ss,
+            state = cmaes.train(fitness, ev.evaluate, N_PARAMS, budget, cma_ss,
                                 run_dir / "cma.pkl",
                                 lambda g, r: tick(reward=f"{r:.2f}"))
-    return state, time.perf_counter() - start
+        work = {"seconds": time.perf_counter() - start, "frames": ev.frames_run,
+                "agent_steps": dream.steps_run if dream else 0,
+                "generations_run": state.generation - done}
+    return state, work

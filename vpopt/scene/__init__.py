@@ -2,7 +2,8 @@
 
 from __future__ import annotations
 
-from vpopt.scene.config import CORNERS, SceneConfig
+from vpopt.scene.config import CORNERS, SHELF_CORNERS, SITES, SceneConfig
 from vpopt.scene.viewpoint import PAPER_GRID, Viewpoint, paper_viewpoints
 
-__all__ = ["CORNERS", "PAPER_GRID", "SceneConfig", "Viewpoint", "paper_viewpoints"]
+__all__ = ["CORNERS", "PAPER_GRID", "SHELF_CORNERS", "SITES", "SceneConfig", "Viewpoint",
+           "paper_viewpoints"]

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import argparse
 
-from vpopt.scene.config import CORNERS, SceneConfig
+from vpopt.scene.config import SITES, SceneConfig
 from vpopt.scene.viewpoint import DEFAULT_RADIUS, PAPER_GRID, Viewpoint
 
 
@@ -17,7 +17,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="render the paper's six viewpoints (Table I) as a contact sheet")
     parser.add_argument("--size", type=int, default=64,
                         help="image side in pixels (the agent sees 64; use 256 to look)")
-    parser.add_argument("--corner", default="far_left", choices=sorted(CORNERS),
+    parser.add_argument("--corner", default="far_left", choices=sorted(SITES),
                         help="which corner the target sits on")
     parser.add_argument("--visual-detail", default="simplified", choices=("stock", "simplified"),
                         help="stock meshes or primitive links")

@@ -17,6 +17,19 @@ CORNERS: dict[str, tuple[float, float]] = {
     "far_left": (0.65, 0.30),
 }
 
+#: Every place a target may sit: the four table corners and, for the ``shelf`` scene
+#: option, two of them raised 0.3 m (the sphere's bottom above the table top). A raised
+#: target floats, like an object on a glass shelf: nothing in the image marks its height
+#: but the sphere itself, so a view has to resolve height for the arm to stop there; on
+#: the table a policy can simply push down to the floor (the paper's scene).
+SITES: dict[str, tuple[float, float, float]] = {
+    **{name: (x, y, 0.0) for name, (x, y) in CORNERS.items()},
+    "near_left_shelf": (0.35, 0.30, 0.30),
+    "far_right_shelf": (0.65, -0.30, 0.30),
+}
+#: ``SceneConfig(target_corners=SHELF_CORNERS)``: two targets on the table, two raised.
+SHELF_CORNERS = ("near_right", "near_left_shelf", "far_right_shelf", "far_left")
+
 VISUAL_DETAILS = ("stock", "simplified")
 ROBOTS = ("kuka_iiwa",)
 
@@ -38,7 +51,9 @@ class SceneConfig:
     )
     target_diameter: float = doc("target sphere diameter, metres", default=0.14)
     target_corners: tuple[str, ...] = doc(
-        "which table corners the target may occupy", default=tuple(CORNERS)
+        "which sites the target may occupy: the table corners (the paper), or raised "
+        "ones such as near_left_shelf (SHELF_CORNERS: the shelf scene option)",
+        default=tuple(CORNERS)
     )
     max_step: float = doc("largest end-effector displacement per frame, metres", default=0.05)
     episode_frames: int = doc("frames per episode (paper: 50)", default=50)
@@ -64,8 +79,8 @@ class SceneConfig:
         if not self.target_corners:
             raise ValueError("target_corners must name at least one corner")
         for c in self.target_corners:
-            if c not in CORNERS:
-                raise ValueError(f"unknown target corner {c!r}; allowed: {', '.join(CORNERS)}")
+            if c not in SITES:
+                raise ValueError(f"unknown target corner {c!r}; allowed: {', '.join(SITES)}")
         if not 0.0 < float(self.max_step) <= 0.2:
             raise ValueError(f"max_step must be in (0, 0.2] metres, got {self.max_step!r}")
         if not isinstance(self.episode_frames, int) or self.episode_frames < 1:

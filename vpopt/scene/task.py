@@ -7,7 +7,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from vpopt.scene.config import CORNERS, SceneConfig
+from vpopt.scene.config import SITES, SceneConfig
 from vpopt.scene.sim import Simulator
 
 TARGET_RGBA = (0.9, 0.05, 0.05, 1.0)
@@ -25,11 +25,12 @@ class ReachTask:
         sim.create_sphere("target", self.radius, self.position_of(self.corner), TARGET_RGBA)
 
     def position_of(self, corner: str) -> np.ndarray:
-        if corner not in CORNERS:
-            raise ValueError(f"unknown target corner {corner!r}; allowed: {', '.join(CORNERS)}")
-        x, y = CORNERS[corner]
-        # The sphere rests on the table, so its centre is one radius above the top.
-        return np.array([x, y, self.table_top + self.radius])
+        if corner not in SITES:
+            raise ValueError(f"unknown target corner {corner!r}; allowed: {', '.join(SITES)}")
+        x, y, height = SITES[corner]
+        # The sphere rests on the table (or floats ``height`` above it): its centre is one
+        # radius above that.
+        return np.array([x, y, self.table_top + height + self.radius])
 
     def reset(self, corner: str) -> None:
         if corner not in self.corners:

@@ -151,12 +151,14 @@ def gmm_nll(target: torch.Tensor, mus: torch.Tensor, log_sigmas: torch.Tensor,
 
 
 def mdrnn_loss(out: MDNOutput, next_latents: torch.Tensor, rewards: torch.Tensor,
-               dones: torch.Tensor, mask: torch.Tensor | None = None) -> dict[str, torch.Tensor]:
+               dones: torch.Tensor, mask: torch.Tensor | None = None,
+               reward_weight: float = 1.0) -> dict[str, torch.Tensor]:
     """Training loss of the MDN-RNN; all inputs ``(T, B, ...)``.
 
     ``gmm = sum(mask * gmm_nll(z_{t+1})) / sum(mask)`` (``mask (T, B)`` is 0 where no next
     latent exists, i.e. at a rollout's last step), ``mse = mean (r_hat_t - r_t)^2``,
-    ``bce = mean BCEWithLogits(d_hat_t, done_t)``; ``loss = gmm + mse + bce``.
+    ``bce = mean BCEWithLogits(d_hat_t, done_t)``; ``loss = gmm + w_r mse + bce`` with
+    ``w_r = reward_weight`` (1 in World Models; larger makes the LSTM carry the reward).
     Returns ``{"loss", "gmm", "mse", "bce"}`` (scalars).
     """
     nll = gmm_nll(next_latents, out.mus, out.log_sigmas, out.log_pi)
@@ -167,4 +169,4 @@ def mdrnn_loss(out: MDNOutput, next_latents: torch.Tensor, rewards: torch.Tensor
         gmm = (nll * m).sum() / m.sum().clamp_min(1.0)
     mse = F.mse_loss(out.reward, rewards)
     bce = F.binary_cross_entropy_with_logits(out.done_logit, dones.to(out.done_logit.dtype))
-    return {"loss": gmm + mse + bce, "gmm": gmm, "mse": mse, "bce": bce}
+    return {"loss": gmm + reward_weight * mse + bce, "gmm": gmm, "mse": mse, "bce": bce}

@@ -92,7 +92,8 @@ class SequenceSet:
 
 
 def _mdrnn_epoch(model: MDRNN, data: SequenceSet, batch: int, gen: torch.Generator | None,
-                 optimizer: torch.optim.Optimizer | None) -> dict[str, float]:
+                 optimizer: torch.optim.Optimizer | None,
+                 reward_weight: float = 1.0) -> dict[str, float]:
     """One pass over ``data``'s windows: shuffled and trained if ``optimizer``, else evaluated."""
     n = len(data)
     order = torch.randperm(n, generator=gen) if optimizer is not None else torch.arange(n)
@@ -100,7 +101,8 @@ def _mdrnn_epoch(model: MDRNN, data: SequenceSet, batch: int, gen: torch.Generat
     for i in range(0, n, batch):
         b = data.batch(order[i:i + batch])
         out, _, _ = model(b["latents"], b["actions"])
-        parts = mdrnn_loss(out, b["next_latents"], b["rewards"], b["dones"], b["mask"])
+        parts = mdrnn_loss(out, b["next_latents"], b["rewards"], b["dones"], b["mask"],
+                           reward_weight)
         if optimizer is not None:
             optimizer.zero_grad(set_to_none=True)
             parts["loss"].backward()
@@ -118,6 +120,7 @@ def train_mdrnn(
     """Train an ``MDRNN`` on ``(R, T, L)`` latents, ``(R, T, A)`` actions, ``(R, T)`` rewards.
 
     Uses ``budget.mdrnn_lr``, ``mdrnn_batch`` (windows per step), ``mdrnn_epochs``,
+    ``mdrnn_reward_weight`` (the reward term's weight in the loss),
     ``seq_len``, ``lr_patience`` and ``stop_patience``; early-stopped on the held-out
     rollouts' windows. Returns the best-held-out model (eval mode) and the history of
     ``fitting.fit`` (metrics ``loss``, ``gmm``, ``mse``, ``bce``) plus ``n_train_windows``,
@@ -134,8 +137,9 @@ def train_mdrnn(
     with seeded_init(seed):
         model = MDRNN(train.latent_dim, train.action_dim, hidden, n_gaussians)
     gen = generator(seed, 3)
+    w_r = budget.mdrnn_reward_weight
     history = fit(
-        "MDN-RNN", model, lambda opt: _mdrnn_epoch(model, train, schedule.batch, gen, opt),
-        lambda: _mdrnn_epoch(model, held, eval_batch, None, None), schedule, progress)
+        "MDN-RNN", model, lambda opt: _mdrnn_epoch(model, train, schedule.batch, gen, opt, w_r),
+        lambda: _mdrnn_epoch(model, held, eval_batch, None, None, w_r), schedule, progress)
     history.update(n_train_windows=len(train), n_heldout_windows=len(held))
     return model, history

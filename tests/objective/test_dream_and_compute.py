@@ -1,0 +1,111 @@
+"""The dream evaluator, the bf16 frame encoder, the device setting and the cache key."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import torch
+
+from vpopt.objective import cmaes
+from vpopt.objective.budget import get_budget
+from vpopt.objective.dream import DreamEvaluator, DreamFitness, spearman
+from vpopt.objective.pipeline import run_payload
+from vpopt.scene import SceneConfig, Viewpoint
+from vpopt.worldmodel.compute import FrameEncoder, cpu_has_bf16, resolve_device, resolved
+from vpopt.worldmodel.mdrnn import MDRNN
+from vpopt.worldmodel.vae import VAE, encode_mean
+
+
+@pytest.fixture(scope="module")
+def nets():
+    torch.manual_seed(0)
+    return VAE().eval(), MDRNN().eval()
+
+
+def _dream(mdrnn, temperature=1.0, seed=3):
+    z0 = torch.randn(4, 32, generator=torch.Generator().manual_seed(1))
+    return DreamEvaluator(mdrnn, z0, 0.05, 50, temperature, 2, seed)
+
+
+def test_dream_is_a_pure_function_of_seed_and_generation(nets):
+    params = np.random.default_rng(0).normal(0, 0.1, (5, 867))
+    a = _dream(nets[1]).evaluate(params, 7)
+    assert a.shape == (5, 4) and np.all(np.isfinite(a))
+    np.testing.assert_array_equal(a, _dream(nets[1]).evaluate(params, 7))
+    assert not np.array_equal(a, _dream(nets[1]).evaluate(params, 8))
+    assert not np.array_equal(a, _dream(nets[1], seed=4).evaluate(params, 7))
+
+
+def test_dream_candidates_share_their_noise(nets):
+    # common random numbers: a candidate's dream does not depend on who else is in the batch
+    params = np.random.default_rng(1).normal(0, 0.1, (4, 867))
+    together = _dream(nets[1]).evaluate(params, 2)
+    alone = _dream(nets[1]).evaluate(params[2:3], 2)
+    np.testing.assert_allclose(together[2:3], alone, rtol=1e-5, atol=1e-5)
+
+
+def test_zero_temperature_dream_is_deterministic_across_generations(nets):
+    params = np.random.default_rng(2).normal(0, 0.1, (3, 867))
+    d = _dream(nets[1], temperature=0.0)
+    np.testing.assert_array_equal(d.evaluate(params, 0), d.evaluate(params, 5))
+
+
+def test_dream_fitness_checks_and_switches_to_real_below_the_threshold(nets):
+    budget = get_budget("smoke", controller_training="dream", generations=6,
+                        dream_check_every=2, dream_min_spearman=0.99)
+    real_calls = []
+
+    def real(c):  # a real-scene stand-in whose ranking is the opposite of any dream's
+        real_calls.append(len(c))
+        return -np.asarray(_dream(nets[1]).evaluate(c, 0))
+
+    fit = DreamFitness(_dream(nets[1]), real, budget)
+    state = cmaes.CMAState(es=None)
+    cands = np.random.default_rng(3).normal(0, 0.5, (4, 867))
+    out = fit(cands, state)
+    assert real_calls == [4] and state.extra["dream"]["switched_at"] == 0
+    np.testing.assert_array_equal(out, real(cands))
+    state.generation = 1
+    fit(cands, state)  # switched: every later generation is real
+    assert len(real_calls) == 3
+
+
+def test_spearman_is_nan_for_a_flat_side():
+    assert np.isnan(spearman(np.ones(4), np.arange(4.0)))
+    assert spearman(np.arange(4.0), np.arange(4.0) ** 2) == pytest.approx(1.0)
+
+
+def test_bf16_encoder_latents_agree_with_fp32(nets):
+    vae = nets[0]
+    frames = np.random.default_rng(0).integers(0, 256, (16, 3, 64, 64), dtype=np.uint8)
+    fp32 = encode_mean(vae, frames)
+    same = FrameEncoder(vae, "cpu", "fp32")(frames).numpy()
+    np.testing.assert_allclose(same, fp32, rtol=1e-4, atol=1e-6)
+    if not cpu_has_bf16():
+        pytest.skip("this CPU has no native bf16: bf16 is never chosen by 'auto' here")
+    bf16 = FrameEncoder(vae, "cpu", "bf16")(frames).numpy()
+    # stated tolerance: 2% of the latent spread (measured: about 1%)
+    assert np.abs(bf16 - fp32).max() <= 0.02 * fp32.std() + 1e-3
+    np.testing.assert_array_equal(bf16, FrameEncoder(vae, "cpu", "bf16")(frames).numpy())
+
+
+def test_device_settings_resolve_or_refuse():
+    assert resolve_device("cpu").type == "cpu"
+    with pytest.raises(ValueError, match="unknown device 'tpu'"):
+        resolve_device("tpu")
+    if not torch.cuda.is_available():
+        with pytest.raises(ValueError, match="no CUDA GPU"):
+            resolve_device("cuda")
+    assert resolved("cpu", "fp32") == {"device": "cpu", "precision": "fp32"}
+    with pytest.raises(ValueError, match="budget.precision"):
+        get_budget("smoke", precision="fp16")
+    with pytest.raises(ValueError, match="budget.controller_training"):
+        get_budget("smoke", controller_training="imagined")
+
+
+def test_cache_key_holds_versions_and_resolved_precision():
+    payload = run_payload(Viewpoint(0, 30), 0, get_budget("smoke"), SceneConfig())
+    assert {"torch", "cma", "numpy", "pybullet"} <= set(payload["packages"])
+    assert payload["compute"]["precision"] in ("fp32", "bf16")
+    fp32 = run_payload(Viewpoint(0, 30), 0, get_budget("smoke", precision="fp32"), SceneConfig())
+    assert fp32["compute"]["precision"] == "fp32"
