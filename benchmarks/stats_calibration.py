@@ -4,13 +4,18 @@
 
 Prints, for the tables in docs/statistics.md:
 
-1. coverage of each mean interval (t, BCa, percentile) x distribution x n;
-2. coverage of each difference interval (Welch, BCa, percentile), b at twice a's scale;
+1. coverage of each mean interval (bootstrap-t, t, BCa, percentile) x distribution x n,
+   with the targets of issue 11 checked;
+2. coverage of each difference interval (bootstrap-t, Welch, BCa, percentile), b at
+   three times a's scale;
 3. the smallest n from which each method's Gaussian coverage is within the tolerance,
    next to ``vpopt.stats.VERIFIED_MIN_N`` (which drives the ``warning`` fields);
-4. type-I error of each test under the null x scenario x n;
-5. family-wise error over 6 equal viewpoints (pairwise Welch with/without Holm, Dunnett);
-6. seeds per viewpoint needed to detect the paper's Table III differences.
+4. type-I error of each test under the null x scenario (Gaussian/lognormal, spread
+   ratio 1 and 3, the wider sample also the more skewed; paired tests on differences)
+   x n, with the targets checked;
+5. the power ``compare`` reports against the power measured by simulation;
+6. family-wise error over 6 equal viewpoints (pairwise Welch with/without Holm, Dunnett);
+7. seeds per viewpoint needed to detect the paper's Table III differences.
 
 Everything is seeded, so a rerun prints the same numbers on the same library versions.
 """
@@ -38,8 +43,9 @@ from vpopt.stats import (
 )
 from vpopt.stats import calibration as cal
 
-SIZES = (2, 4, 8, 16, 32)
+SIZES = (4, 8, 16)
 NULL_SIZES = (4, 8, 16)
+POWER_CELLS = ((1.0, 4), (2.0, 4), (1.0, 8), (2.0, 8))
 FWER_SIZES = (2, 4, 8)
 NOMINAL = 0.95
 ALPHA = 0.05
@@ -69,10 +75,21 @@ def coverage_tables(args, gen) -> dict[tuple[str, str, str], dict[int, float]]:
             cells = {n: fn(method, dist, n, n_sims=args.sims, n_resamples=args.resamples,
                            rng=gen) for n in SIZES}
             measured[(kind, method, dist)] = cells
-            rows.append([method, dist] + [pct(cells[n]) for n in SIZES])
+            rows.append([method, dist] + [pct(cells[n]) for n in SIZES]
+                        + ([mean_target(dist, cells)] if kind == "mean" else []))
         print(f"\n### Coverage (%) of nominal 95% intervals for the {kind}\n")
-        print(markdown(["method", "distribution"] + [f"n={n}" for n in SIZES], rows))
+        extra = ["targets met"] if kind == "mean" else []
+        print(markdown(["method", "distribution"] + [f"n={n}" for n in SIZES] + extra, rows))
     return measured
+
+
+def mean_target(dist: str, cells: dict[int, float]) -> str:
+    """Issue 11: Gaussian >= 93.5% at n = 4 and 95 +- 1.5 from n = 8; lognormal >= 90 / 92."""
+    if dist == "gaussian":
+        ok = cells[4] >= 0.935 and all(abs(cells[n] - NOMINAL) <= 0.015 for n in (8, 16))
+    else:
+        ok = cells[4] >= 0.90 and all(cells[n] >= 0.92 for n in (8, 16))
+    return "yes" if ok else "no"
 
 
 def verified_table(measured) -> None:
@@ -80,11 +97,19 @@ def verified_table(measured) -> None:
     for (kind, method, dist), cells in measured.items():
         if dist != "gaussian":
             continue
-        ok = [abs(cells[n] - NOMINAL) <= COVERAGE_TOLERANCE for n in SIZES]
+        # the bootstrap-t difference interval is the test's hull: conservative by design,
+        # so only under-coverage counts against it
+        one_sided = kind == "difference" and method == "bootstrap-t"
+        ok = [cells[n] >= NOMINAL - COVERAGE_TOLERANCE
+              and (one_sided or cells[n] <= NOMINAL + COVERAGE_TOLERANCE) for n in SIZES]
         # smallest n from which every larger measured n is within tolerance
         first = next((n for i, n in enumerate(SIZES) if all(ok[i:])), None)
         const = VERIFIED_MIN_N[kind].get(method)
-        agree = "yes" if first == const else "NO: update VERIFIED_MIN_N"
+        if first == const or (first == SIZES[0] and const < SIZES[0]) or (
+                first is None and const > SIZES[-1]):
+            agree = "yes" if first == const else "consistent (outside the measured n)"
+        else:
+            agree = "NO: update VERIFIED_MIN_N"
         rows.append([kind, method, str(first or f">{SIZES[-1]}"), str(const), agree])
     print(f"\n### Smallest verified n (Gaussian, within {100 * COVERAGE_TOLERANCE:g} points)\n")
     print(markdown(["interval", "method", "measured", "VERIFIED_MIN_N", "agrees"], rows))
@@ -95,9 +120,24 @@ def null_tables(args, gen) -> None:
     for test, scenario in itertools.product(cal.NULL_TESTS, cal.NULL_SCENARIOS):
         cells = [cal.type_one_error(test, n, scenario, n_sims=args.sims, alpha=ALPHA,
                                     n_resamples=args.resamples, rng=gen) for n in NULL_SIZES]
-        rows.append([test, scenario] + [pct(c) for c in cells])
+        ok = all(c <= (0.08 if n == 4 else 0.06) for n, c in zip(NULL_SIZES, cells,
+                                                                 strict=True))
+        rows.append([test, scenario] + [pct(c) for c in cells] + ["yes" if ok else "no"])
     print(f"\n### Type-I error (%) at alpha = {ALPHA:g}, n runs per viewpoint\n")
-    print(markdown(["test", "null scenario"] + [f"n={n}" for n in NULL_SIZES], rows))
+    print("(paired tests: the same scenarios as differences a - b of runs sharing a seed; "
+          "target: <= 8% at n = 4, <= 6% from n = 8)\n")
+    print(markdown(["test", "null scenario"] + [f"n={n}" for n in NULL_SIZES]
+                   + ["target met"], rows))
+    rows = []
+    for test in ("bootstrap-t", "welch", "paired", "paired-t"):
+        for effect, n in POWER_CELLS:
+            got, said = cal.measured_power(test, n, effect, n_sims=args.power_sims,
+                                           alpha=ALPHA, n_resamples=args.resamples, rng=gen)
+            rows.append([test, f"{effect:g}", str(n), f"{said:.3f}", f"{got:.3f}",
+                         f"{said - got:+.3f}"])
+    print(f"\n### Power reported by compare vs measured ({args.power_sims} Gaussian data "
+          "sets per cell; d in sd units, paired: sd of the differences)\n")
+    print(markdown(["test", "d", "n", "reported", "measured", "difference"], rows))
     rows = []
     for proc in ("none", "holm", "dunnett"):
         sims = args.dunnett_sims if proc == "dunnett" else args.sims
@@ -141,6 +181,7 @@ def main(argv: list[str] | None = None) -> int:
     # 1999 rather than the library's 9999 keeps the run to minutes; the number of draws
     # moves an interval's end points by Monte Carlo noise, not its coverage.
     p.add_argument("--resamples", type=int, default=1999, help="bootstrap/permutation draws")
+    p.add_argument("--power-sims", type=int, default=4000, help="data sets per power cell")
     p.add_argument("--dunnett-sims", type=int, default=1000, help="data sets for Dunnett")
     p.add_argument("--seed", type=int, default=20240)
     args = p.parse_args(argv)
@@ -148,7 +189,8 @@ def main(argv: list[str] | None = None) -> int:
     start = time.perf_counter()
     print("## vpopt.stats calibration\n")
     print(f"`python benchmarks/stats_calibration.py --sims {args.sims} --resamples "
-          f"{args.resamples} --dunnett-sims {args.dunnett_sims} --seed {args.seed}`  ")
+          f"{args.resamples} --power-sims {args.power_sims} --dunnett-sims {args.dunnett_sims} "
+          f"--seed {args.seed}`  ")
     print(f"machine: {platform.machine()}, {os.cpu_count()} CPU(s), {platform.system()}; "
           f"Python {platform.python_version()}, numpy {np.__version__}, scipy "
           f"{scipy.__version__}, statsmodels {statsmodels.__version__}")

@@ -32,17 +32,25 @@ def as_generator(rng: RngLike) -> np.random.Generator:
     )
 
 
+def _is_plain_number(v: Any) -> bool:
+    return isinstance(v, int | float | np.integer | np.floating) and not isinstance(
+        v, bool | np.bool_)
+
+
 def as_scores(values: Any, name: str = "scores", min_n: int = 2) -> np.ndarray:
     """``values`` as a 1-D float array of at least ``min_n`` finite numbers.
 
-    Accepts lists, tuples, numpy arrays and pandas Series. Raises ``ValueError`` naming
-    ``name`` for an empty input, fewer than ``min_n`` values, NaN/infinite values,
-    non-numeric values or a multi-dimensional array (an aggregate is not a sample).
+    Accepts lists, tuples, numpy arrays and pandas Series of real numbers. Raises
+    ``ValueError`` naming ``name`` for an empty input, fewer than ``min_n`` values,
+    NaN/infinite values, strings (even numeric ones) or booleans, a multi-dimensional
+    array (an aggregate is not a sample), or values whose mean or spread overflows.
     """
-    try:
-        x = np.asarray(values, dtype=float)
-    except (TypeError, ValueError):
-        raise ValueError(f"{name} must be numeric, got {values!r:.80}") from None
+    raw = np.asarray(values, dtype=object if isinstance(values, list | tuple) else None)
+    if raw.dtype.kind == "b" or (raw.dtype.kind not in "iuf" and not all(
+            _is_plain_number(v) for v in raw.ravel())):
+        raise ValueError(f"{name} must be real numbers (not strings or booleans), "
+                         f"got {values!r:.80}")
+    x = raw.astype(float)
     if x.ndim != 1:
         raise ValueError(f"{name} must be a 1-D sample of run scores, got shape {x.shape}")
     if x.size == 0:
@@ -56,7 +64,37 @@ def as_scores(values: Any, name: str = "scores", min_n: int = 2) -> np.ndarray:
             f"{name} has {x.size} run(s); at least {min_n} are needed "
             "(a spread cannot be estimated from one run)"
         )
+    with np.errstate(over="ignore", invalid="ignore"):
+        moments_ok = np.isfinite(x.mean()) and np.isfinite(np.mean((x - x.mean()) ** 2))
+    if not moments_ok:
+        raise ValueError(f"{name} overflows: mean or spread of {values!r:.60} is not finite "
+                         "in float64 (rescale the scores)")
     return x
+
+
+def check_number(value: Any, name: str, positive: bool = False) -> float:
+    """``value`` as a finite float (``> 0`` if ``positive``), else ``ValueError`` naming it."""
+    if not _is_plain_number(value) and not (isinstance(value, np.ndarray) and value.ndim == 0
+                                            and value.dtype.kind in "iuf"):
+        raise ValueError(f"{name} must be a real number, got {value!r}")
+    v = float(value)
+    if not np.isfinite(v) or (positive and v <= 0):
+        kind = "a positive finite" if positive else "a finite"
+        raise ValueError(f"{name} must be {kind} number, got {value!r}")
+    return v
+
+
+def check_sizes(value: Any, name: str, minimum: int = 2) -> np.ndarray:
+    """Run counts (an int or an array of ints) ``>= minimum`` as a float array."""
+    arr = np.asarray(value, dtype=object)
+    flat = arr.ravel()
+    if flat.size == 0 or not all(
+            _is_plain_number(v) and float(v).is_integer() for v in flat):
+        raise ValueError(f"{name} must be whole numbers of runs, got {value!r}")
+    out = arr.astype(float)
+    if np.any(out < minimum):
+        raise ValueError(f"{name} must be >= {minimum}, got {value!r}")
+    return out
 
 
 def check_probability(value: float, name: str) -> float:

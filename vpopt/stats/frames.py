@@ -3,15 +3,16 @@
 Input layout (``runs``): one row per run with columns ``theta``, ``phi`` (degrees),
 ``seed`` and ``score`` (the run's top-25% mean reward, the paper's Table III), plus
 optional columns (``radius`` is checked; others are ignored). Runs are grouped into
-viewpoints by ``viewpoint_key(theta, phi)``, which matches ``Viewpoint.label()``; a
-viewpoint's runs must have distinct seeds and one radius. Output frames list viewpoints
+viewpoints by ``viewpoint_key(theta, phi)`` at a resolution of ``KEY_RESOLUTION``
+(0.001 degree), which matches ``Viewpoint.label()`` for angles on that grid; two
+different angles that share a key are refused, never merged. A viewpoint's runs must
+have distinct seeds and one radius. Output frames list viewpoints
 in the paper's order: by ``phi``, then ``theta``.
 """
 
 from __future__ import annotations
 
 import itertools
-import math
 
 import numpy as np
 import pandas as pd
@@ -19,7 +20,14 @@ from scipy import stats
 from statsmodels.stats.multitest import multipletests
 
 from vpopt.stats import effects, power
-from vpopt.stats._checks import RngLike, as_generator, as_scores, check_choice, check_probability
+from vpopt.stats._checks import (
+    RngLike,
+    as_generator,
+    as_scores,
+    check_choice,
+    check_number,
+    check_probability,
+)
 from vpopt.stats.hypothesis import compare
 from vpopt.stats.intervals import coverage_warning, join_warnings, mean_interval
 from vpopt.stats.results import Comparison, Interval, to_frame
@@ -28,15 +36,29 @@ RUN_COLUMNS = ("theta", "phi", "seed", "score")
 CORRECTIONS = ("holm", "bonferroni", "fdr_bh", "none")
 
 
+#: Degrees: viewpoint keys print angles rounded to this (3 decimals).
+KEY_RESOLUTION = 0.001
+
+
+def _angle_text(value: float) -> str:
+    text = f"{round(value, 3) + 0.0:.3f}".rstrip("0").rstrip(".")
+    return "0" if text == "-0" else text
+
+
 def viewpoint_key(theta: float, phi: float) -> str:
-    """Stable label ``"theta=45 phi=30"``; theta is reduced to [0, 360) like ``Viewpoint``."""
-    t, p = float(theta), float(phi)
-    if not (math.isfinite(t) and math.isfinite(p)):
-        raise ValueError(f"viewpoint angles must be finite, got theta={theta!r}, phi={phi!r}")
-    t = t % 360.0
-    if t == 360.0:  # -1e-17 % 360 rounds up to 360
+    """Stable label ``"theta=45 phi=30"`` at 0.001 degree resolution.
+
+    ``theta`` (pan) is reduced to [0, 360) like ``Viewpoint``; ``phi`` (tilt) must be in
+    (0, 90]. Raises ``ValueError`` naming the value for non-numbers (strings, booleans),
+    NaN/infinite angles or a tilt outside (0, 90].
+    """
+    t, p = check_number(theta, "theta"), check_number(phi, "phi")
+    if not 0.0 < p <= 90.0:
+        raise ValueError(f"phi (tilt) must be in (0, 90] degrees, got {phi!r}")
+    t = round(t % 360.0, 3)
+    if t >= 360.0:  # -1e-17 % 360 rounds up to 360, and so does 359.9996
         t = 0.0
-    return f"theta={t + 0.0:g} phi={p + 0.0:g}"
+    return f"theta={_angle_text(t)} phi={_angle_text(p)}"
 
 
 def check_frame(frame, columns: tuple[str, ...], what: str) -> pd.DataFrame:
@@ -53,6 +75,7 @@ def check_frame(frame, columns: tuple[str, ...], what: str) -> pd.DataFrame:
         if col == "seed":  # seeds may be labels ("s0"), but not missing
             bad = out[col].isna().to_numpy()
         else:
+            _refuse_text_and_bools(out[col], col, what)
             num = pd.to_numeric(out[col], errors="coerce")
             bad = ~np.isfinite(num.to_numpy(dtype=float))
             out[col] = num
@@ -63,7 +86,32 @@ def check_frame(frame, columns: tuple[str, ...], what: str) -> pd.DataFrame:
     out["key"] = [viewpoint_key(t, p) for t, p in zip(out["theta"], out["phi"], strict=True)]
     # theta as in the key ([0, 360)), so -90 and 270 sort and print as one viewpoint
     out["theta"] = (out["theta"] % 360.0).where(lambda t: t < 360.0, 0.0) + 0.0
+    _refuse_key_collisions(out, what)
     return out
+
+
+def _refuse_text_and_bools(column: pd.Series, col: str, what: str) -> None:
+    """Numeric columns hold numbers: ``"3.5"`` or ``True`` is a data error, not a score."""
+    if pd.api.types.is_bool_dtype(column):
+        raise ValueError(f"{what}: column {col!r} holds booleans, not numbers")
+    if pd.api.types.is_numeric_dtype(column):
+        return
+    odd = [v for v in column if isinstance(v, str | bool | np.bool_)]
+    if odd:
+        raise ValueError(f"{what}: column {col!r} holds {len(odd)} string/boolean value(s), "
+                         f"e.g. {odd[0]!r}; convert them to numbers first")
+
+
+def _refuse_key_collisions(out: pd.DataFrame, what: str) -> None:
+    """Two angles that differ by more than float noise must not share a 0.001 degree key."""
+    exact = out[["theta", "phi"]].round(9).drop_duplicates()
+    keys = [viewpoint_key(t, p) for t, p in zip(exact["theta"], exact["phi"], strict=True)]
+    clash = pd.Series(keys).duplicated(keep=False).to_numpy()
+    if clash.any():
+        pairs = exact[clash].values.tolist()[:2]
+        raise ValueError(f"{what}: viewpoints {pairs} differ by less than {KEY_RESOLUTION} "
+                         f"degree but are not equal (both key {keys[int(np.argmax(clash))]}); "
+                         "round the angles to 0.001 degree or keep them apart")
 
 
 def check_runs(runs) -> pd.DataFrame:
@@ -104,7 +152,7 @@ def _seed_text(seeds) -> str:
     return ",".join(one(s) for s in sorted(seeds, key=lambda s: (str(type(s)), s)))
 
 
-def summarize(runs: pd.DataFrame, method: str = "t", confidence: float = 0.95,
+def summarize(runs: pd.DataFrame, method: str = "bootstrap-t", confidence: float = 0.95,
               rng: RngLike = None) -> pd.DataFrame:
     """One row per viewpoint: theta, phi, key, n, mean, median, iqm, std, low, high, method,
     warning, seeds (comma-separated), confidence (and radius when ``runs`` has it).
@@ -147,13 +195,17 @@ def _resolve_pairs(keys: list[str], pairs) -> list[tuple[str, str]]:
 def adjust(p_values, correction: str = "holm", alpha: float = 0.05) -> np.ndarray:
     """Adjusted p-values (statsmodels ``multipletests``); ``"none"`` returns them unchanged."""
     correction = check_choice(correction, CORRECTIONS, "correction")
-    p = np.asarray(p_values, dtype=float)
+    p = as_scores(p_values, "p_values", min_n=1)
+    outside = (p < 0) | (p > 1)
+    if outside.any():
+        raise ValueError(f"p_values must be in [0, 1], got {p[outside][0]!r} at position "
+                         f"{int(np.flatnonzero(outside)[0])}")
     if correction == "none":
         return p.copy()
     return multipletests(p, alpha=alpha, method=correction)[1]
 
 
-def pairwise(runs: pd.DataFrame, test: str = "welch", correction: str = "holm",
+def pairwise(runs: pd.DataFrame, test: str = "bootstrap-t", correction: str = "holm",
              alpha: float = 0.05, rng: RngLike = None, pairs=None) -> pd.DataFrame:
     """One ``Comparison`` row per pair of viewpoints (all pairs, or ``pairs`` of keys).
 
@@ -164,6 +216,8 @@ def pairwise(runs: pd.DataFrame, test: str = "welch", correction: str = "holm",
     check_choice(correction, CORRECTIONS, "correction")
     gen = as_generator(rng)
     groups = viewpoint_groups(runs)
+    if len(groups) < 2:
+        raise ValueError(f"pairwise needs at least two viewpoints; runs has one: {list(groups)}")
     results: list[Comparison] = []
     for ka, kb in _resolve_pairs(list(groups), pairs):
         ga, gb = groups[ka], groups[kb]
@@ -189,6 +243,9 @@ def many_to_one(runs: pd.DataFrame, baseline: tuple[float, float], alpha: float 
     alpha / k (Bonferroni over the k comparisons), slightly pessimistic for Dunnett.
     """
     alpha = check_probability(alpha, "alpha")
+    if isinstance(baseline, str | bytes) or not hasattr(baseline, "__len__") or len(
+            baseline) != 2:
+        raise ValueError(f"baseline must be a (theta, phi) pair in degrees, got {baseline!r}")
     groups = viewpoint_groups(runs)
     base = viewpoint_key(*baseline)
     if base not in groups:

@@ -3,13 +3,19 @@
 Layout: ``a`` and ``b`` are 1-D samples of run scores (one per seed). Tests, all
 two-sided:
 
-- ``"welch"`` (default): Welch's unequal-variance t, ``scipy.stats.ttest_ind(equal_var=False)``;
-  its type-I error was measured at alpha under the null at n = 4 and 8.
+- ``"bootstrap-t"`` (default): the studentized bootstrap of Welch's statistic, each
+  viewpoint resampled on its own, rejecting only when both the equal-tailed and the
+  symmetric bootstrap-t test reject (``vpopt.stats.bootstrap_t``). On skewed scores
+  with unequal spread it keeps its type-I error nearest alpha of the methods measured
+  (docs/statistics.md); below 4 runs per viewpoint it falls back to Welch.
+- ``"welch"``: Welch's unequal-variance t, ``scipy.stats.ttest_ind(equal_var=False)``;
+  at alpha on Gaussian data, but up to 10% at 5% on skewed scores of unequal spread.
 - ``"mannwhitney"``: Mann-Whitney U, ``scipy.stats.mannwhitneyu`` (exact for small samples
   without ties). Conservative at tiny n: at 4 vs 4 the smallest attainable p is 2/70.
 - ``"permutation"``: permutation test of the difference of means,
   ``scipy.stats.permutation_test`` (exact when all splits fit in ``n_resamples``).
-- ``"paired"``: paired t, ``scipy.stats.ttest_rel``, on runs matched by seed.
+- ``"paired"``: the same bootstrap-t rule on the per-seed differences (runs matched by
+  seed); ``"paired-t"``: paired t, ``scipy.stats.ttest_rel``.
 
 The ``*_test`` functions are the vectorised cores (last axis = runs) shared with
 ``vpopt.stats.calibration``; ``compare`` validates its input before calling them.
@@ -23,7 +29,7 @@ from typing import NamedTuple
 import numpy as np
 from scipy import stats
 
-from vpopt.stats import effects, power
+from vpopt.stats import effects, power, simpower
 from vpopt.stats._checks import (
     RngLike,
     as_generator,
@@ -31,11 +37,17 @@ from vpopt.stats._checks import (
     check_choice,
     check_positive_int,
     check_probability,
+    check_sizes,
 )
-from vpopt.stats.intervals import difference_interval
+from vpopt.stats.bootstrap_t import bootstrap_t
+from vpopt.stats.intervals import BOOTSTRAP_T_MIN_N, difference_interval
 from vpopt.stats.results import Comparison
 
-TESTS = ("welch", "mannwhitney", "permutation", "paired")
+TESTS = ("bootstrap-t", "welch", "mannwhitney", "permutation", "paired", "paired-t")
+PAIRED_TESTS = ("paired", "paired-t")
+#: The difference interval each test reports by default (p < alpha iff it excludes 0).
+INTERVAL_OF = {"bootstrap-t": "bootstrap-t", "welch": "welch", "mannwhitney": "welch",
+               "permutation": "welch", "paired": "paired", "paired-t": "paired-t"}
 
 
 class TestResult(NamedTuple):
@@ -66,13 +78,30 @@ def permutation_test(a, b, rng: RngLike = None, n_resamples: int = 9999) -> Test
     return TestResult(r.statistic, r.pvalue)
 
 
-def paired_test(a, b) -> TestResult:
+def paired_t_test(a, b) -> TestResult:
     r = stats.ttest_rel(a, b, axis=-1)
     return TestResult(r.statistic, r.pvalue)
 
 
+def bootstrap_t_test(a, b, rng: RngLike = None, n_resamples: int = 9999,
+                     alpha: float = 0.05) -> TestResult:
+    """Bootstrap-t (hull rule) test of equal means; ``alpha`` only checks ``n_resamples``."""
+    r = bootstrap_t(a, b, 1 - alpha, as_generator(rng), n_resamples, rule="hull")
+    return TestResult(r.t, r.p_value)
+
+
+def paired_bootstrap_t_test(a, b, rng: RngLike = None, n_resamples: int = 9999,
+                            alpha: float = 0.05) -> TestResult:
+    """The bootstrap-t (hull rule) test of mean zero on the differences ``a - b``."""
+    d = np.asarray(a, dtype=float) - np.asarray(b, dtype=float)
+    r = bootstrap_t(d, None, 1 - alpha, as_generator(rng), n_resamples, rule="hull")
+    return TestResult(r.t, r.p_value)
+
+
 def min_attainable_p(n_a: int, n_b: int) -> float:
     """Smallest two-sided p a rank or permutation test can return: 2 / C(n_a + n_b, n_a)."""
+    n_a = int(check_sizes(n_a, "n_a", minimum=1))
+    n_b = int(check_sizes(n_b, "n_b", minimum=1))
     return min(1.0, 2.0 / math.comb(n_a + n_b, n_a))
 
 
@@ -111,15 +140,26 @@ def _paired_inputs(x, y, seeds_a, seeds_b):
     return x, y
 
 
-def _run_test(test, x, y, rng, n_resamples) -> TestResult:
+def _clone(gen: np.random.Generator) -> np.random.Generator:
+    """A Generator in the same state: the test and its interval share their resamples."""
+    twin = np.random.Generator(type(gen.bit_generator)())
+    twin.bit_generator.state = gen.bit_generator.state
+    return twin
+
+
+def _run_test(test, x, y, rng, n_resamples, alpha) -> TestResult:
     if test == "welch":
         r = welch_test(x, y)
     elif test == "mannwhitney":
         r = mannwhitney_test(x, y)
     elif test == "permutation":
         r = permutation_test(x, y, rng=rng, n_resamples=n_resamples)
+    elif test == "bootstrap-t":
+        r = bootstrap_t_test(x, y, rng, n_resamples, alpha)
+    elif test == "paired":
+        r = paired_bootstrap_t_test(x, y, rng, n_resamples, alpha)
     else:
-        r = paired_test(x, y)
+        r = paired_t_test(x, y)
     stat, p = float(r.statistic), float(r.p_value)
     if not (math.isfinite(stat) and math.isfinite(p)):
         raise ValueError(f"{test} test is undefined for these scores (zero spread?)")
@@ -128,27 +168,37 @@ def _run_test(test, x, y, rng, n_resamples) -> TestResult:
 
 def _power_fields(test, x, y, diff, alpha, power_target):
     """``(power, min_detectable_difference, note)`` for the comparison's design."""
-    if test == "paired":
+    if test in PAIRED_TESTS:
         d = x - y
         sd = float(d.std(ddof=1))  # > 0: _run_test rejected constant differences
-        pw = power.power_paired(diff / sd, d.size, alpha)
-        mdd = power.min_detectable_difference(d.size, sd, alpha, power_target, paired=True)
-        return pw, mdd, None
-    sd = effects.pooled_sd(x, y)
-    if test in ("mannwhitney", "permutation") and min_attainable_p(x.size, y.size) > alpha:
+        n_a = n_b = d.size
+    else:
+        sd = effects.pooled_sd(x, y)
+        n_a, n_b = x.size, y.size
+    if test in simpower.SIMULATED_TESTS:
+        pw = simpower.simulated_power(test, diff / sd, n_a, n_b, alpha)
+        mdd = simpower.simulated_mdd(test, n_a, n_b, sd, alpha, power_target)
+        return pw, mdd, simpower.note_for(test)
+    if min_attainable_p(x.size, y.size) > alpha:
         p_min = min_attainable_p(x.size, y.size)
         return 0.0, math.inf, (f"{test} cannot reach p<{alpha:g} with {x.size} vs {y.size} "
                                f"runs (smallest attainable p = {p_min:.3g})")
     pw = power.power_two_sample(diff / sd, x.size, y.size, alpha)
     mdd = power.min_detectable_difference(x.size, sd, alpha, power_target, n_b=y.size)
-    note = None if test == "welch" else "power from the two-sample t approximation"
-    return pw, mdd, note
+    return pw, mdd, "power from the two-sample t approximation"
+
+
+def _small_n_test(test: str, x, y) -> str:
+    """The test actually run: bootstrap-t needs 4 runs per viewpoint (or pairs)."""
+    if test in ("bootstrap-t", "paired") and min(x.size, y.size) < BOOTSTRAP_T_MIN_N:
+        return "welch" if test == "bootstrap-t" else "paired-t"
+    return test
 
 
 def compare(
     a,
     b,
-    test: str = "welch",
+    test: str = "bootstrap-t",
     alpha: float = 0.05,
     power_target: float = 0.8,
     rng: RngLike = None,
@@ -161,11 +211,15 @@ def compare(
 ) -> Comparison:
     """Compare viewpoint ``a`` with ``b``: test, difference interval, effect sizes, power.
 
-    ``test`` is ``"welch"`` (default), ``"mannwhitney"``, ``"permutation"`` or ``"paired"``.
-    The difference interval has confidence ``1 - alpha`` and method ``interval`` (default
-    ``"welch"``, or ``"paired-t"`` for the paired test). For ``"paired"``, runs are matched
-    by ``seeds_a``/``seeds_b`` when given, else by position; mismatched seeds raise
-    ``ValueError``. ``power`` is at the observed difference and pooled spread.
+    ``test`` is ``"bootstrap-t"`` (default), ``"welch"``, ``"mannwhitney"``,
+    ``"permutation"``, ``"paired"`` (bootstrap-t of the per-seed differences) or
+    ``"paired-t"``. Bootstrap-t tests need 4 runs per viewpoint; with fewer, Welch (or
+    the paired t) is run and ``test`` and ``note`` say so. The difference interval has
+    confidence ``1 - alpha`` and by default the test's own method (``INTERVAL_OF``), from
+    the same resamples, so ``p_value < alpha`` exactly when it excludes 0; ``interval``
+    picks another. Paired tests match runs by ``seeds_a``/``seeds_b`` when given, else by
+    position; mismatched seeds raise ``ValueError``. ``power`` is the power of the test
+    run at the observed difference (simulated, see ``vpopt.stats.simpower``).
     """
     test = check_choice(test, TESTS, "test")
     alpha = check_probability(alpha, "alpha")
@@ -175,13 +229,20 @@ def compare(
     if np.ptp(x) == 0 and np.ptp(y) == 0:
         raise ValueError(f"{names[0]} and {names[1]} both have zero spread: nothing to test")
     gen = as_generator(rng)
-    if test == "paired":
+    if test in PAIRED_TESTS:
         x, y = _paired_inputs(x, y, seeds_a, seeds_b)
-    result = _run_test(test, x, y, gen, n_resamples)
-    method = interval or ("paired-t" if test == "paired" else "welch")
-    diff = difference_interval(x, y, method, 1 - alpha, rng=gen, n_resamples=n_resamples)
+    asked, test = test, _small_n_test(test, x, y)
+    method = interval or INTERVAL_OF[test]
+    diff = difference_interval(x, y, method, 1 - alpha, rng=_clone(gen),
+                               n_resamples=n_resamples)
+    result = _run_test(test, x, y, gen, n_resamples, alpha)
     g, g_low, g_high = effects.hedges_g_interval(x, y, 1 - alpha)
     pw, mdd, note = _power_fields(test, x, y, diff.estimate, alpha, power_target)
+    if test in ("bootstrap-t", "paired") and diff.warning and "skewed" in diff.warning:
+        note = f"p-value may be too small: {diff.warning}; {note}"
+    if asked != test:
+        note = (f"{asked} needs {BOOTSTRAP_T_MIN_N} runs per viewpoint: {test} was run, "
+                f"which does not hold up under skewed scores; {note}")
     return Comparison(
         a=str(names[0]), b=str(names[1]), test=test, statistic=result.statistic,
         p_value=result.p_value, p_adjusted=None, difference=diff, hedges_g=g,

@@ -1,7 +1,8 @@
 """Power of two-sided t tests, seeds needed for a difference, and detectable differences.
 
-Everything here is the exact noncentral-t power of a two-sided test at level ``alpha``
-(the same model as statsmodels' ``TTestIndPower``/``TTestPower``, computed directly so a
+These are planning functions (``compare`` reports the simulated power of the test it
+ran, ``vpopt.stats.simpower``). Everything here is the exact noncentral-t power of a
+two-sided test at level ``alpha`` (the same model as statsmodels' ``TTestIndPower``/``TTestPower``, computed directly so a
 search over n is one vectorised call):
 
 - two independent viewpoints with ``n_a`` and ``n_b`` seeds: pooled-variance t with
@@ -21,21 +22,16 @@ import math
 import numpy as np
 from scipy import integrate, optimize, stats
 
-from vpopt.stats._checks import check_positive_int, check_probability
+from vpopt.stats._checks import (
+    check_number,
+    check_positive_int,
+    check_probability,
+    check_sizes,
+)
 
 #: seeds_needed gives up beyond this many seeds per viewpoint (a difference this small
 #: relative to the spread is not worth chasing with more runs).
 MAX_SEEDS = 1_000_000
-
-
-def _positive(value: float, name: str) -> float:
-    try:
-        v = float(value)
-    except (TypeError, ValueError):
-        raise ValueError(f"{name} must be a positive number, got {value!r}") from None
-    if not math.isfinite(v) or v <= 0:
-        raise ValueError(f"{name} must be a positive finite number, got {value!r}")
-    return v
 
 
 def _nct_quad(x: float, df: float, ncp: float, upper: bool) -> float:
@@ -90,11 +86,10 @@ def power_two_sample(effect_size: float, n_a, n_b=None, alpha: float = 0.05):
     ``n_a``/``n_b`` may be arrays (broadcast); ``n_b`` defaults to ``n_a``.
     """
     alpha = check_probability(alpha, "alpha")
-    n_a = np.asarray(n_a, dtype=float)
-    n_b = n_a if n_b is None else np.asarray(n_b, dtype=float)
-    if np.any(n_a < 2) or np.any(n_b < 2):
-        raise ValueError(f"power needs at least 2 seeds per viewpoint, got {n_a}, {n_b}")
-    ncp = abs(float(effect_size)) * np.sqrt(n_a * n_b / (n_a + n_b))
+    effect = check_number(effect_size, "effect_size")
+    n_a = check_sizes(n_a, "n_a")
+    n_b = n_a if n_b is None else check_sizes(n_b, "n_b")
+    ncp = abs(effect) * np.sqrt(n_a * n_b / (n_a + n_b))
     out = _two_sided_power(ncp, n_a + n_b - 2, alpha)
     return float(out) if np.ndim(out) == 0 else out
 
@@ -102,10 +97,9 @@ def power_two_sample(effect_size: float, n_a, n_b=None, alpha: float = 0.05):
 def power_paired(effect_size: float, n, alpha: float = 0.05):
     """Power of the two-sided paired t test; ``effect_size`` = mean / sd of the differences."""
     alpha = check_probability(alpha, "alpha")
-    n = np.asarray(n, dtype=float)
-    if np.any(n < 2):
-        raise ValueError(f"a paired test needs at least 2 pairs, got {n}")
-    out = _two_sided_power(abs(float(effect_size)) * np.sqrt(n), n - 1, alpha)
+    effect = check_number(effect_size, "effect_size")
+    n = check_sizes(n, "n")
+    out = _two_sided_power(abs(effect) * np.sqrt(n), n - 1, alpha)
     return float(out) if np.ndim(out) == 0 else out
 
 
@@ -119,7 +113,10 @@ def seeds_needed(difference: float, sd: float, alpha: float = 0.05, power: float
     (``VERIFIED_MIN_N``), so plan for at least 4 seeds regardless.
     ``paired=True`` plans a paired design (``sd`` is then the spread of the differences).
     """
-    effect = _positive(abs(float(difference)), "difference") / _positive(sd, "sd")
+    effect = abs(check_number(difference, "difference"))
+    if effect == 0:
+        raise ValueError(f"difference must be non-zero, got {difference!r}")
+    effect /= check_number(sd, "sd", positive=True)
     alpha, power = check_probability(alpha, "alpha"), check_probability(power, "power")
     if power <= alpha:
         return 2  # any test has power >= alpha
@@ -154,7 +151,7 @@ def min_detectable_difference(n: int, sd: float, alpha: float = 0.05, power: flo
     """
     n = check_positive_int(n, "n", minimum=2)
     n_b = n if n_b is None else check_positive_int(n_b, "n_b", minimum=2)
-    sd = _positive(sd, "sd")
+    sd = check_number(sd, "sd", positive=True)
     alpha, power = check_probability(alpha, "alpha"), check_probability(power, "power")
     if power <= alpha:
         return 0.0

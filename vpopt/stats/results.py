@@ -37,6 +37,15 @@ def _plain(value: Any) -> Any:
     return value
 
 
+def _require_keys(data: Any, keys: tuple[str, ...], what: str) -> None:
+    if not isinstance(data, dict):
+        raise ValueError(f"{what}.from_dict needs a dict, got {type(data).__name__}")
+    missing = [k for k in keys if k not in data]
+    if missing:
+        raise ValueError(f"{what}.from_dict: data is missing key(s) {missing}; "
+                         f"it has {sorted(data)}")
+
+
 @dataclass
 class Interval:
     """A point estimate with a two-sided confidence interval ``[low, high]``.
@@ -68,6 +77,8 @@ class Interval:
 
     @classmethod
     def from_dict(cls, data: dict[str, Any]) -> Interval:
+        _require_keys(data, ("estimate", "low", "high", "confidence", "method", "n"),
+                      "Interval")
         return cls(
             estimate=float(data["estimate"]),
             low=float(data["low"]),
@@ -121,6 +132,8 @@ class Comparison:
 
     @classmethod
     def from_dict(cls, data: dict[str, Any]) -> Comparison:
+        _require_keys(data, tuple(f.name for f in dataclasses.fields(cls)
+                                  if f.default is dataclasses.MISSING), "Comparison")
         kwargs: dict[str, Any] = {}
         for f in dataclasses.fields(cls):
             if f.name not in data:
