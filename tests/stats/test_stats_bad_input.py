@@ -35,7 +35,7 @@ def test_too_few_and_empty_scores():
         difference_interval([], [1.0, 2.0])
     with pytest.raises(ValueError, match="1-D"):
         mean_interval([[1.0, 2.0], [3.0, 4.0]])
-    with pytest.raises(ValueError, match="numeric"):
+    with pytest.raises(ValueError, match="real numbers"):
         mean_interval(["a", "b"])
 
 

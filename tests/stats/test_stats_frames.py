@@ -29,7 +29,7 @@ def test_viewpoint_key_is_stable_and_matches_viewpoint_label():
 
 
 def test_summarize_columns_order_and_values(runs, table_iii):
-    s = summarize(runs)
+    s = summarize(runs, method="t")
     for col in ["theta", "phi", "key", "n", "mean", "median", "iqm", "std", "low", "high",
                 "method", "warning", "seeds"]:
         assert col in s.columns
@@ -54,7 +54,7 @@ def test_summarize_bootstrap_reports_method_and_warning(runs):
 
 
 def test_pairwise_holm_matches_statsmodels(runs):
-    p = pairwise(runs)
+    p = pairwise(runs, test="welch")
     assert len(p) == 15
     ref = multipletests(p["p_value"].to_numpy(), method="holm")[1]
     np.testing.assert_allclose(p["p_adjusted"].to_numpy(), ref, rtol=0, atol=0)
@@ -70,12 +70,12 @@ def test_pairwise_holm_matches_statsmodels(runs):
 
 def test_pairwise_given_pairs_and_paired_test(runs):
     pairs = [("theta=90 phi=30", "theta=0 phi=30"), ("theta=90 phi=30", "theta=45 phi=45")]
-    p = pairwise(runs, test="paired", pairs=pairs)
+    p = pairwise(runs, test="paired-t", pairs=pairs)
     assert list(zip(p["a"], p["b"], strict=True)) == pairs
     x = runs[runs.theta.eq(90) & runs.phi.eq(30)].sort_values("seed")["score"]
     y = runs[runs.theta.eq(0) & runs.phi.eq(30)].sort_values("seed")["score"]
     assert p.iloc[0]["p_value"] == stats.ttest_rel(x, y).pvalue
-    assert (p["test"] == "paired").all()
+    assert (p["test"] == "paired-t").all()
 
 
 def test_many_to_one_matches_scipy_dunnett(runs):

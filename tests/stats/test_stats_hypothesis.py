@@ -10,18 +10,21 @@ import pytest
 from scipy import stats
 
 from vpopt.stats import compare, hedges_g_interval, min_detectable_difference, power_two_sample
+from vpopt.stats.simpower import simulated_power
 
 RNG = np.random.default_rng(42)
 A = -3.5 + 0.2 * RNG.standard_normal(8)
 B = -3.8 + 0.3 * RNG.standard_normal(8)
 
 
-def test_default_test_is_welch():
-    assert inspect.signature(compare).parameters["test"].default == "welch"
+def test_default_test_is_bootstrap_t():
+    assert inspect.signature(compare).parameters["test"].default == "bootstrap-t"
+    c = compare(A, B, rng=0)
+    assert c.test == "bootstrap-t" and c.difference.method == "bootstrap-t"
 
 
 def test_welch_identical_to_scipy():
-    c = compare(A, B)
+    c = compare(A, B, "welch")
     ref = stats.ttest_ind(A, B, equal_var=False)
     assert (c.statistic, c.p_value) == (ref.statistic, ref.pvalue)
     ci = ref.confidence_interval(0.95)
@@ -48,13 +51,13 @@ def test_permutation_identical_to_scipy(n):
 
 
 def test_paired_identical_to_scipy_and_aligned_by_seed():
-    c = compare(A, B, "paired")
+    c = compare(A, B, "paired-t")
     ref = stats.ttest_rel(A, B)
     assert (c.statistic, c.p_value) == (ref.statistic, ref.pvalue)
     assert c.difference.method == "paired-t"
     # the same runs listed in another order are matched by seed, not position
     order = RNG.permutation(8)
-    shuffled = compare(A, B[order], "paired", seeds_a=list(range(8)), seeds_b=order.tolist())
+    shuffled = compare(A, B[order], "paired-t", seeds_a=list(range(8)), seeds_b=order.tolist())
     assert (shuffled.statistic, shuffled.p_value) == (c.statistic, c.p_value)
 
 
@@ -67,12 +70,17 @@ def test_effect_fields_and_names():
     assert c.cliffs_delta == pytest.approx(2 * c.prob_improvement - 1)
 
 
-def test_power_fields_are_consistent():
-    c = compare(A, B)
+def test_power_fields_are_the_simulated_power_of_the_test_run():
     sd = math.sqrt((7 * A.var(ddof=1) + 7 * B.var(ddof=1)) / 14)
-    assert c.power == pytest.approx(power_two_sample(c.difference.estimate / sd, 8, 8))
-    assert c.min_detectable_difference == pytest.approx(min_detectable_difference(8, sd))
-    assert c.underpowered == (c.power < 0.8)
+    for test in ("welch", "bootstrap-t"):
+        c = compare(A, B, test, rng=0)
+        assert c.power == simulated_power(test, c.difference.estimate / sd, 8, 8, 0.05)
+        assert simulated_power(test, c.min_detectable_difference / sd, 8, 8, 0.05) >= 0.8
+        assert c.underpowered == (c.power < 0.8) and "simulated" in c.note
+    # Welch's power is below the pooled-t formula at small n, not above it
+    welch = simulated_power("welch", 2.0, 4, 4, 0.05)
+    assert welch < power_two_sample(2.0, 4) - 0.02
+    assert min_detectable_difference(8, sd) < compare(A, B, "welch").min_detectable_difference
 
 
 def test_underpowered_flag():

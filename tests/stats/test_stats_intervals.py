@@ -21,7 +21,7 @@ def test_t_interval_matches_scipy():
 
 
 def test_welch_interval_matches_scipy():
-    ci = difference_interval(A, B)
+    ci = difference_interval(A, B, "welch")
     ref = stats.ttest_ind(A, B, equal_var=False).confidence_interval(0.95)
     assert (ci.low, ci.high) == pytest.approx((ref.low, ref.high), rel=1e-12)
     assert ci.estimate == pytest.approx(A.mean() - B.mean())
@@ -50,7 +50,7 @@ def test_two_sample_bootstrap_matches_scipy():
 def test_paired_t_interval_is_t_interval_of_differences():
     b = A - np.array([0.3, 0.1, 0.25, 0.4])
     ci = difference_interval(A, b, "paired-t")
-    ref = mean_interval(A - b)
+    ref = mean_interval(A - b, "t")
     assert (ci.low, ci.high, ci.method) == (ref.low, ref.high, "paired-t")
 
 
@@ -70,9 +70,12 @@ def test_small_n_bootstrap_warns_with_verified_size():
     assert big.warning is None
 
 
-def test_default_is_the_t_interval():
-    assert mean_interval(A).method == "t"
-    assert difference_interval(A, B).method == "welch"
+def test_default_is_bootstrap_t_with_small_n_fallback():
+    assert mean_interval(A, rng=0).method == "bootstrap-t"
+    assert difference_interval(A, B, rng=0).method == "bootstrap-t"
+    small = mean_interval(A[:3], rng=0)
+    assert small.method == "t" and "too few runs for bootstrap-t" in small.warning
+    assert difference_interval(A[:3], B, rng=0).method == "welch"
 
 
 def test_same_seed_same_interval_and_generator_accepted():

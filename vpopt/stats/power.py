@@ -2,8 +2,9 @@
 
 These are planning functions (``compare`` reports the simulated power of the test it
 ran, ``vpopt.stats.simpower``). Everything here is the exact noncentral-t power of a
-two-sided test at level ``alpha`` (the same model as statsmodels' ``TTestIndPower``/``TTestPower``, computed directly so a
-search over n is one vectorised call):
+two-sided test at level ``alpha`` (the same model as statsmodels'
+``TTestIndPower``/``TTestPower``, computed directly so a search over n is one vectorised
+call):
 
 - two independent viewpoints with ``n_a`` and ``n_b`` seeds: pooled-variance t with
   ``df = n_a + n_b - 2`` and noncentrality ``(difference / sd) * sqrt(n_a n_b / (n_a+n_b))``.
