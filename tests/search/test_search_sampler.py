@@ -129,7 +129,13 @@ def test_sampler_respects_a_searched_radius_and_a_line_pan():
 
 
 def test_recommendation_is_the_posterior_not_the_luckiest_trial():
-    """One lucky outlier among good neighbours: the model does not recommend it."""
+    """One lucky outlier at the worst place: the optimum is still among the candidates.
+
+    A model that admits 5-10 degree features may believe a lone high trial (it is what a
+    narrow peak looks like), so the fluke can be a candidate; the confirm stage, not the
+    model, then decides (``test_search_decide.py``). The best trial by posterior mean
+    near the optimum is still proposed, and candidates are ``min_separation`` apart.
+    """
     rng = np.random.default_rng(0)
     landscape = LANDSCAPES["wrapped_peak"]
     pts = ZONE.qmc(48, seed=2)
@@ -140,11 +146,42 @@ def test_recommendation_is_the_posterior_not_the_luckiest_trial():
         warnings.simplefilter("ignore")
         best = recommend(ZONE, pts, values, seed=0, n_top=3, min_separation=10.0)
     opt = landscape.optimum
-    assert Viewpoint(best[0].theta, best[0].phi).angular_distance(opt) < 15.0
-    assert best[0].nearest_trial != far
+    assert min(Viewpoint(b.theta, b.phi).angular_distance(opt) for b in best) < 15.0
     for a in best:
         for b in best:
             if a is not b:
                 assert Viewpoint(a.theta, a.phi).angular_distance(Viewpoint(b.theta, b.phi)) >= 10
     only = recommend(ZONE, pts, values, seed=0, evaluated_only=True)[0]
     assert only.nearest_distance == pytest.approx(0.0, abs=1e-6)
+
+
+def test_global_step_goes_to_the_empty_cap_and_spreads_workers():
+    """A broad hill sampled densely on one side: the global step looks elsewhere.
+
+    Every trial is a global step (explore_every=1). The first proposal after twelve
+    trials crowded into pan 0-90 lands far from all of them; a second worker asking
+    while the first trial is still running is sent elsewhere again.
+    """
+    sampler = SphereGPSampler(seed=3, n_startup_trials=1, n_candidates=256, explore_every=1)
+    study = optuna.create_study(direction="maximize", sampler=sampler)
+    rng = np.random.default_rng(0)
+    for theta, phi in zip(rng.uniform(0, 90, 12), rng.uniform(15, 60, 12), strict=True):
+        study.enqueue_trial({"theta": float(theta), "phi": float(phi)})
+    hill = LANDSCAPES["narrow_peak"]
+    for _ in range(12):
+        t = study.ask()
+        theta, phi = t.suggest_float("theta", 0, 360), t.suggest_float("phi", 10, 85)
+        study.tell(t, hill.noisy_score(theta, phi, 1)[0])
+    seen = np.array([[t.params["theta"], t.params["phi"]] for t in study.trials])
+    a, b = study.ask(), study.ask()
+    pa = [a.suggest_float("theta", 0, 360), a.suggest_float("phi", 10, 85)]
+    pb = [b.suggest_float("theta", 0, 360), b.suggest_float("phi", 10, 85)]
+    assert angular_distance(np.repeat([pa], len(seen), 0), seen).min() > 30.0
+    assert angular_distance([pa], [pb])[0] > 30.0
+    # A pure function of (seed, trial number, trials): a fresh sampler in the state the
+    # second worker saw (the first trial running) proposes the same point.
+    again = SphereGPSampler(seed=3, n_startup_trials=1, n_candidates=256, explore_every=1)
+    frozen = study._storage.get_trial(b._trial_id)
+    redo = again.sample_relative(study, frozen,
+                                 again.infer_relative_search_space(study, frozen))
+    assert [redo["theta"], redo["phi"]] == pytest.approx(pb)

@@ -58,8 +58,14 @@ def test_warm_start_runs_the_paper_grid_first(finished):
 def test_best_json_holds_recommendation_confirmation_and_provenance(finished):
     tmp, _, result = finished
     best = json.loads(result.best_json.read_text())
-    rec = best["recommendation"]
+    rec = best["model_argmax"]
     assert rec == best["candidates"][0] and len(best["candidates"]) == 2
+    answer = best["recommendation"]  # decided after the confirm stage
+    assert answer["verdict"] in ("candidate", "baseline", "tie")
+    assert answer["label"] in {c["label"] for c in best["candidates"]} | {"paper-d", "paper-a"}
+    assert answer["confirm"]["seeds"] == best["provenance"]["seeds"][:4]
+    assert best["as_good_as_best"]["members"] and "familywise" in best["as_good_as_best"][
+        "method"]
     conf = rec["confirm"]
     assert len(conf["scores"]) == 4 and conf["seeds"] == best["provenance"]["seeds"][:4]
     assert conf["interval"]["low"] <= conf["interval"]["estimate"] <= conf["interval"]["high"]
@@ -97,7 +103,8 @@ def test_resume_extends_without_recomputing(tmp_path):
     runs = pd.read_csv(result.runs_csv)
     assert len(runs) == 14 and sorted(set(runs.trial)) == list(range(7))
     assert result.best_json.exists()  # --confirm 0 still names the recommendation
-    assert "confirm" not in json.loads(result.best_json.read_text())["recommendation"]
+    rec = json.loads(result.best_json.read_text())["recommendation"]
+    assert "confirm" not in rec and rec["verdict"] == "unconfirmed"
 
 
 def _sequence(tmp_path, n_jobs):
@@ -182,10 +189,11 @@ def test_grid_sampler_study_recommends_an_evaluated_point(tmp_path):
     path = write_study(tmp_path, n_trials=6, warm_start=False, sampler__name="grid",
                        confirm__n_candidates=1, confirm__baseline="none")
     result = _run(path)
-    rec = result.report["recommendation"]
+    rec = result.report["model_argmax"]
     assert result.n_complete == 6
     assert rec["nearest_trial_distance_deg"] == pytest.approx(0.0, abs=1e-6)
     assert rec["confirm"]["comparison"] is None
+    assert result.report["recommendation"]["verdict"] == "no-baseline"
 
 
 def test_library_defaults_leave_optuna_usable(tmp_path):
@@ -227,5 +235,5 @@ def test_tiny_study_still_reports(tmp_path, baseline):
                        confirm__seeds=2, confirm__baseline=baseline)
     report = _run(path).report
     assert report["baseline"]["paper_point"] == ("a" if baseline == "best-grid" else "c")
-    assert report["recommendation"]["nearest_trial_distance_deg"] == pytest.approx(0, abs=1e-6)
+    assert report["model_argmax"]["nearest_trial_distance_deg"] == pytest.approx(0, abs=1e-6)
     assert len(report["recommendation"]["confirm"]["scores"]) == 2

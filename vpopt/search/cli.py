@@ -55,17 +55,37 @@ def _summary(result: Any) -> str:
         lines.append(result.note)
     report = result.report
     if report:
-        rec = report["recommendation"]
-        vp = rec["viewpoint"]
-        lines.append(f"recommended viewpoint: theta={vp['theta']:.1f} phi={vp['phi']:.1f} "
-                     f"radius={vp['radius']:g} (posterior mean {rec['posterior_mean']:.3f} "
-                     f"+/- {rec['posterior_sd']:.3f})")
-        for cand in report["candidates"]:
-            lines.append("  " + _confirm_line(cand))
+        lines += _answer_lines(report)
     lines.append(f"tables: {result.runs_csv}, {result.curves_csv}")
     if result.best_json:
         lines.append(f"report: {result.best_json}")
     return "\n".join(lines)
+
+
+def _answer_lines(report: dict[str, Any]) -> list[str]:
+    """The model's guess, the confirm runs, then the decided answer (in that order)."""
+    arg = report.get("model_argmax") or report["recommendation"]
+    vp = arg["viewpoint"]
+    lines = [f"model's best guess (posterior-mean argmax, before confirmation): "
+             f"theta={vp['theta']:.1f} phi={vp['phi']:.1f} radius={vp['radius']:g} "
+             f"(posterior mean {arg['posterior_mean']:.3f} +/- {arg['posterior_sd']:.3f})"]
+    if any(c.get("confirm") for c in report["candidates"]):
+        lines.append("confirmation:")
+        lines += ["  " + _confirm_line(c) for c in report["candidates"]]
+        base = report.get("baseline")
+        if base and base.get("confirm"):
+            iv = base["confirm"]["interval"]
+            lines.append(f"  {base['label']} (baseline): mean {iv['estimate']:.3f} "
+                         f"[{iv['low']:.3f}, {iv['high']:.3f}] over "
+                         f"{len(base['confirm']['scores'])} seeds")
+    rec = report["recommendation"]
+    lines.append(f"answer ({rec['verdict']}): {rec['statement']}")
+    mcb = report.get("as_good_as_best")
+    if mcb:
+        names = ", ".join(f"{m['label']} (theta={m['viewpoint']['theta']:.1f} "
+                          f"phi={m['viewpoint']['phi']:.1f})" for m in mcb["members"])
+        lines.append(f"as good as the best ({mcb['method']}): {names}")
+    return lines
 
 
 def _confirm_line(cand: dict[str, Any]) -> str:

@@ -65,7 +65,7 @@ class SamplerConfig:
     ucb_beta: float = doc("sphere-gp: exploration weight of ucb (mean + beta * sd)", default=3.0)
     explore_every: int = doc(
         "sphere-gp: every k-th trial is a global step into the least explored cap "
-        "(0: never)", default=2)
+        "(0: never)", default=4)
     explore_lengthscale: float = doc(
         "sphere-gp: length scale (degrees of arc) of the global step's model: the "
         "smallest feature it looks for", default=15.0)

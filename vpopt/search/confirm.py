@@ -9,8 +9,14 @@
    search's own seeds, or an earlier confirm) are reused, new ones are stored as study
    user attributes batch by batch, so an interrupted confirm resumes.
 3. Report each candidate with ``vpopt.stats.mean_interval`` and
-   ``vpopt.stats.compare`` against the baseline (same seeds, so ``paired`` is valid),
-   and write everything plus the study's provenance to ``reports/<study>/best.json``.
+   ``vpopt.stats.compare`` against the baseline (same seeds, so ``paired`` is valid).
+4. Decide (:mod:`vpopt.search.decide`): ``best.json``'s ``recommendation`` is the
+   answer *after* confirmation (a candidate that beats the baseline, or the baseline),
+   with its verdict and a plain-words ``statement``; ``as_good_as_best`` is the set of
+   confirmed viewpoints not significantly worse than the best one. The model's argmax
+   stays in the file as ``model_argmax``. Without a confirm stage
+   (``confirm.n_candidates = 0``) the recommendation is the argmax, marked unconfirmed.
+   Everything plus the study's provenance goes to ``reports/<study>/best.json``.
 """
 
 from __future__ import annotations
@@ -30,6 +36,7 @@ from vpopt import stats
 from vpopt.objective.result import package_versions
 from vpopt.scene.viewpoint import Viewpoint
 from vpopt.search.config import StudyConfig
+from vpopt.search.decide import as_good_as_best, decide, statement
 from vpopt.search.gp import Candidate, SphereGP, recommend
 from vpopt.search.runner import run_many
 from vpopt.search.space import PAN, RADIUS, TILT
@@ -161,13 +168,20 @@ def finalize(study: optuna.Study, config: StudyConfig, storage_url: str,
     labelled = [(f"candidate-{i + 1}", c) for i, c in enumerate(candidates)]
     described = [_describe(label, c) for label, c in labelled]
     base = _baseline(config, points, values)
-    report: dict[str, Any] = {"study": config.name, "recommendation": described[0],
-                              "candidates": described, "baseline": None}
+    report: dict[str, Any] = {"study": config.name, "recommendation": None,
+                              "model_argmax": described[0], "candidates": described,
+                              "baseline": None, "as_good_as_best": None}
     if base is not None:
         report["baseline"] = {"label": f"paper-{base[0]}", "paper_point": base[0],
                               "viewpoint": base[1].to_dict(), "posterior_mean": base[2]}
     if cfg.n_candidates > 0:
         _confirm(study, config, seeds[:cfg.seeds], labelled, described, base, report)
+        _decide(config, report, seeds[:cfg.seeds])
+    else:
+        report["recommendation"] = {
+            **described[0], "verdict": "unconfirmed",
+            "statement": f"{_where(described[0]['viewpoint'])} is the model's posterior-mean "
+                         "argmax, not confirmed (confirm.n_candidates = 0)."}
     best = max(trials, key=lambda t: t.value)
     report["best_trial"] = {"number": best.number, "value": best.value,
                             "viewpoint": best.user_attrs.get("viewpoint"),
@@ -195,6 +209,44 @@ def _confirm(study: optuna.Study, config: StudyConfig, seeds: list[int],
             "seeds": seeds, "scores": base_scores,
             "interval": stats.mean_interval(base_scores,
                                             confidence=config.confirm.confidence).to_dict()}
+
+
+def _where(vp: dict[str, float]) -> str:
+    return f"θ = {vp['theta']:.1f}°, φ = {vp['phi']:.1f}°"
+
+
+def _decide(config: StudyConfig, report: dict[str, Any], seeds: list[int]) -> None:
+    """Fill ``recommendation`` and ``as_good_as_best`` from the confirm runs."""
+    cfg, base = config.confirm, report["baseline"]
+    base_key = _vp_key(base["viewpoint"]) if base is not None else None
+    entries = {c["label"]: c for c in report["candidates"]  # not the baseline itself
+               if _vp_key(c["viewpoint"]) != base_key}
+    if base is not None:
+        entries[base["label"]] = base
+    scores = {k: e["confirm"]["scores"] for k, e in entries.items()}
+    cands = {k: v for k, v in scores.items() if base is None or k != base["label"]}
+    rng = np.random.default_rng(config.root_seed)
+    decision = decide(cands, (base["label"], scores[base["label"]]) if base else None,
+                      seeds, alpha=cfg.alpha, test=cfg.test, rng=rng)
+    where = {k: _where(e["viewpoint"]) for k, e in entries.items()}
+    intervals = {k: e["confirm"]["interval"] for k, e in entries.items()}
+    name = "no baseline"
+    if base is not None:
+        which = "best grid viewpoint" if cfg.baseline == "best-grid" else "viewpoint"
+        name = f"the paper's {which} {base['paper_point']}"
+    chosen = entries[decision["label"]]
+    report["recommendation"] = {
+        "label": decision["label"], "viewpoint": chosen["viewpoint"],
+        "verdict": decision["verdict"],
+        "statement": statement(decision, where, intervals, len(seeds), name),
+        "confirm": {"seeds": seeds, "scores": scores[decision["label"]],
+                    "interval": intervals[decision["label"]]},
+        **{k: decision.get(k) for k in ("comparison", "p_adjusted", "n_tested",
+                                         "correction", "min_detectable")}}
+    mcb = as_good_as_best(scores, seeds, alpha=cfg.alpha, test=cfg.test, rng=rng)
+    mcb["members"] = [{"label": k, "viewpoint": entries[k]["viewpoint"],
+                       "interval": intervals[k]} for k in mcb["members"]]
+    report["as_good_as_best"] = mcb
 
 
 def write_json(path: Path, data: dict[str, Any]) -> None:

@@ -82,7 +82,7 @@ class SphereGPSampler(BaseSampler):
 
     def __init__(self, *, seed: int | None = None, n_startup_trials: int = 10,
                  n_candidates: int = 1024, acquisition: str = "ucb",
-                 ucb_beta: float = 3.0, explore_every: int = 2,
+                 ucb_beta: float = 3.0, explore_every: int = 4,
                  explore_lengthscale: float = 15.0) -> None:
         if acquisition not in ACQUISITIONS:
             raise ValueError(f"acquisition must be one of {ACQUISITIONS}, got {acquisition!r}")
