@@ -61,6 +61,7 @@ class Analysis:
     thetas: list[float] = field(default_factory=list)
     phis: list[float] = field(default_factory=list)
     notes: list[str] = field(default_factory=list)
+    best_set: dict[str, Any] | None = None
 
     @property
     def best(self) -> dict[str, Any] | None:
@@ -221,8 +222,11 @@ def analyse(data: ReportData, spec: StatsSpec | None = None) -> Analysis:
     claims = (agreement(cells, comparisons[comparisons["family"] == "grid"]
                         if not comparisons.empty else None, spec.alpha)
               if not cells.empty else pd.DataFrame())
+    from vpopt.report.best_set import best_set
+
     return Analysis(runs, viewpoints, comparisons, cells, claims, _bands(data, runs, spec),
-                    spec, thetas, phis, notes + _sample_notes(viewpoints))
+                    spec, thetas, phis, notes + _sample_notes(viewpoints),
+                    best_set(data, runs, viewpoints, spec.alpha))
 
 
 def stats_spec_of(data: ReportData) -> StatsSpec:

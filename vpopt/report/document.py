@@ -21,6 +21,7 @@ from typing import Any
 
 from vpopt.report import tables as T
 from vpopt.report.analysis import Analysis
+from vpopt.report.best_set import grid_verdict, members_text
 from vpopt.report.data import ReportData
 from vpopt.report.paper import SCALE_NOTE
 
@@ -57,8 +58,15 @@ def _provenance(data: ReportData) -> Section:
 
 def _headline(data: ReportData, a: Analysis) -> Section:
     blocks: list[Block] = []
-    best = a.best
-    if best is not None:
+    best, verdict = a.best, grid_verdict(a.comparisons)
+    if verdict is not None and verdict["significant"] == 0:
+        blocks.append(("p", f"The grid cannot tell its viewpoints apart: none of its "
+                            f"{verdict['n']} pairwise comparisons is significant "
+                            f"(Holm-corrected, alpha {verdict['alpha']:g}). The smallest "
+                            f"difference these seeds could detect (80% power) is "
+                            f"{verdict['mdd_low']:.3f} to {verdict['mdd_high']:.3f} score "
+                            "units, depending on the pair."))
+    elif best is not None:
         label = f" (paper viewpoint {best['label']})" if best.get("label") else ""
         blocks.append(("p", f"Highest mean score: {best['key']}{label}, "
                             f"{T.interval(best['estimate'], best['low'], best['high'])} over "
@@ -66,9 +74,13 @@ def _headline(data: ReportData, a: Analysis) -> Section:
     rec = (data.best or {}).get("recommendation")
     if rec:
         vp = rec["viewpoint"]
+        words = rec.get("statement") or (
+            f"posterior mean {rec['posterior_mean']:.3f} ± {rec['posterior_sd']:.3f}")
         blocks.append(("p", f"The study recommends θ={vp['theta']:.1f}° φ={vp['phi']:.1f}° "
-                            f"(radius {vp['radius']:g} m): posterior mean "
-                            f"{rec['posterior_mean']:.3f} ± {rec['posterior_sd']:.3f}."))
+                            f"(radius {vp['radius']:g} m; {rec.get('verdict', 'model')}): "
+                            f"{words}"))
+    if a.best_set:
+        blocks.append(("p", members_text(a.best_set)))
     n_runs, n_vp = len(a.runs), len(a.viewpoints)
     blocks.append(("p", f"{n_runs} runs at {n_vp} viewpoints ({data.kind})."))
     return Section("Result", blocks)

@@ -88,7 +88,23 @@ def grid_heatmap_figure(a: Analysis, prov: Provenance) -> Figure:
     ax.set_yticks(range(len(a.phis)), [f"φ = {p:g}°" for p in a.phis])
     ax.set_xlabel("pan")
     ax.set_ylabel("tilt")
+    _mark_best_set(ax, a)
     return finish(fig, prov, "Mean score over the grid (bold: the better tilt per pan)")
+
+
+def _mark_best_set(ax: Any, a: Analysis) -> None:
+    """Outline the grid cells that are as good as the best (orange)."""
+    from matplotlib.patches import Rectangle
+
+    keys = {m["key"] for m in (a.best_set or {}).get("members", [])}
+    for c in a.cells.to_dict(orient="records"):
+        if c["key"] in keys:
+            i, j = a.phis.index(c["phi"]), a.thetas.index(c["theta"])
+            ax.add_patch(Rectangle((j - 0.48, i - 0.48), 0.96, 0.96, fill=False, lw=2.2,
+                                   edgecolor="orange"))
+    if keys:
+        ax.set_xlabel(f"pan (orange: as good as the best, familywise alpha "
+                      f"{a.best_set['alpha']:g})")
 
 
 def plane_figure(a: Analysis, prov: Provenance, surface: Surface | None = None,
@@ -114,6 +130,11 @@ def plane_figure(a: Analysis, prov: Provenance, surface: Surface | None = None,
     for r in paper.itertuples():
         ax.annotate(r.label, (r.theta, r.phi), fontsize=8, color="red", ha="right",
                     xytext=(-5, 3), textcoords="offset points")
+    if a.best_set:
+        ms = a.best_set["members"]
+        ax.scatter([m["theta"] for m in ms], [m["phi"] for m in ms], marker="o", s=170,
+                   facecolors="none", edgecolors="orange", linewidths=1.8, zorder=4,
+                   label=f"as good as the best (alpha {a.best_set['alpha']:g})")
     if recommended is not None:
         ax.scatter([recommended[0]], [recommended[1]], marker="*", s=260, c="red",
                    edgecolors="white", label="recommended", zorder=5)
