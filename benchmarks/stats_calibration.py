@@ -1,6 +1,6 @@
 """Calibration of vpopt.stats: measured coverage and type-I error, printed as markdown.
 
-    python benchmarks/stats_calibration.py [--sims 2000] [--resamples 1999] [--seed 20240]
+    python -P benchmarks/stats_calibration.py [--sims 2000] [--resamples 999] [--seed 20240]
 
 Prints, for the tables in docs/statistics.md:
 
@@ -178,9 +178,9 @@ def seeds_table() -> None:
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--sims", type=int, default=2000, help="simulated data sets per cell")
-    # 1999 rather than the library's 9999 keeps the run to minutes; the number of draws
+    # 999 rather than the library's 9999 keeps the run to minutes; the number of draws
     # moves an interval's end points by Monte Carlo noise, not its coverage.
-    p.add_argument("--resamples", type=int, default=1999, help="bootstrap/permutation draws")
+    p.add_argument("--resamples", type=int, default=999, help="bootstrap/permutation draws")
     p.add_argument("--power-sims", type=int, default=4000, help="data sets per power cell")
     p.add_argument("--dunnett-sims", type=int, default=1000, help="data sets for Dunnett")
     p.add_argument("--seed", type=int, default=20240)
@@ -188,7 +188,7 @@ def main(argv: list[str] | None = None) -> int:
     gen = np.random.default_rng(args.seed)
     start = time.perf_counter()
     print("## vpopt.stats calibration\n")
-    print(f"`python benchmarks/stats_calibration.py --sims {args.sims} --resamples "
+    print(f"`python -P benchmarks/stats_calibration.py --sims {args.sims} --resamples "
           f"{args.resamples} --power-sims {args.power_sims} --dunnett-sims {args.dunnett_sims} "
           f"--seed {args.seed}`  ")
     print(f"machine: {platform.machine()}, {os.cpu_count()} CPU(s), {platform.system()}; "
