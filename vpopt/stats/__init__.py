@@ -5,10 +5,13 @@ model. The unit of analysis is a tidy DataFrame with one row per run (``theta``,
 ``seed``, ``score``; optional ``radius`` and others) or plain 1-D arrays of run scores.
 
 Defaults were chosen by measured calibration (``benchmarks/stats_calibration.py``,
-``docs/statistics.md``): the t-interval for a mean, the Welch interval and Welch's t test
-for a difference. Bootstrap intervals are available but under-cover at n < 32, and every
-``Interval`` says so in its ``warning``. Every resampling function takes ``rng`` (a
-``numpy.random.Generator``, an int seed or ``None``) and never touches the global RNG.
+``docs/statistics.md``, issue 11): the bootstrap-t (studentized bootstrap) interval for a
+mean, and for a difference the bootstrap-t test on Welch's statistic with its matching
+interval (``"paired"`` for runs matched by seed); t, Welch, paired t, Mann-Whitney,
+permutation and percentile/BCa bootstrap stay selectable. Skewed samples, small-n
+fallbacks and unverified sizes are stated in each result's ``warning``/``note``. Every
+resampling function takes ``rng`` (a ``numpy.random.Generator``, an int seed or
+``None``) and never touches the global RNG.
 """
 
 from __future__ import annotations
