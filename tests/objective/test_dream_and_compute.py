@@ -109,3 +109,27 @@ def test_cache_key_holds_versions_and_resolved_precision():
     assert payload["compute"]["precision"] in ("fp32", "bf16")
     fp32 = run_payload(Viewpoint(0, 30), 0, get_budget("smoke", precision="fp32"), SceneConfig())
     assert fp32["compute"]["precision"] == "fp32"
+
+
+def test_a_collapsed_vae_is_retried_then_kept_as_image_blind(runs_dir, view, scene):
+    from vpopt.objective import evaluate
+
+    # one smoke epoch always leaves the VAE at the mean image: the collapse check trips
+    budget = get_budget("smoke", check_collapse=True, vae_attempts=2)
+    r = evaluate(view, 0, budget, runs_dir, scene)
+    assert r.status == "collapsed"
+    assert [c["attempt"] for c in r.controller["vae_collapses"]] == [0, 1]
+    assert r.score == r.references["blind"] and r.normalised_score == 0.0
+    again = evaluate(view, 0, budget, runs_dir, scene)  # stored like any other run
+    assert again.cached and again.status == "collapsed"
+
+
+def test_scores_do_not_depend_on_n_jobs(tmp_path, scene):
+    from vpopt.search.runner import run_many
+
+    budget = get_budget("smoke", generations=2, eval_every=1, checkpoint_every=1)
+    tasks = [(Viewpoint(0, 30), 1), (Viewpoint(45, 45), 2)]
+    one = run_many("vpopt.objective:evaluate", tasks, budget, tmp_path / "a", scene, 1)
+    two = run_many("vpopt.objective:evaluate", tasks, budget, tmp_path / "b", scene, 2)
+    assert [r["score"] for r in one] == [r["score"] for r in two]
+    assert [r["curve"] for r in one] == [r["curve"] for r in two]

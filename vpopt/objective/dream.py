@@ -11,7 +11,8 @@ state; every step::
     z_{t+1} ~ sum_k pi_k(tau) N(mu_k, tau sigma_k^2)     pi_k(tau) = softmax(logit_k / tau)
 
 (``tau = 0``: the likeliest component's mean, no noise). All ``P x R x E`` episodes advance
-in one batched cell call per step.
+in one batched cell call per step (under bf16 autocast where the budget's precision is
+bf16: about 2x the steps per second on this CPU's AMX units).
 
 RNG ownership: the noise of generation ``g`` is drawn from a generator seeded by
 ``SeedSequence(seed, spawn_key=(g,))`` and shared by every candidate of that generation
@@ -37,6 +38,7 @@ import torch
 from scipy import stats
 
 from vpopt.objective.budget import Budget
+from vpopt.worldmodel.compute import autocast
 from vpopt.worldmodel.controller import population_actions
 from vpopt.worldmodel.mdrnn import MDRNN
 
@@ -45,13 +47,15 @@ class DreamEvaluator:
     """Predicted episode totals of a population; see the module doc."""
 
     def __init__(self, mdrnn: MDRNN, first_latents: torch.Tensor, max_step: float,
-                 frames: int, temperature: float, rollouts: int, seed: int) -> None:
+                 frames: int, temperature: float, rollouts: int, seed: int,
+                 precision: str = "fp32") -> None:
         if first_latents.ndim != 2:
             raise ValueError(f"first_latents must be (E, L), got {tuple(first_latents.shape)}")
         self.cell = mdrnn.eval().cell()
         self.z0 = first_latents.to(torch.float32)
         self.max_step, self.frames = float(max_step), int(frames)
         self.temperature, self.rollouts, self.seed = float(temperature), int(rollouts), seed
+        self.precision = precision  # "bf16": the cell under autocast, state kept in fp32
         self.steps_run = 0
 
     def _noise(self, generation: int) -> tuple[torch.Tensor, torch.Tensor]:
@@ -91,7 +95,10 @@ class DreamEvaluator:
         for t in range(self.frames):
             x = torch.cat([z, h], dim=1).view(p, per, -1)
             a = population_actions(theta, x, self.max_step).reshape(p * per, -1)
-            out, (h, c) = self.cell(z, a, (h, c))
+            with autocast(torch.device("cpu"), self.precision):
+                out, (h, c) = self.cell(z, a, (h, c))
+            out = type(out)(*(x.float() for x in out))
+            h, c = h.float(), c.float()
             totals += out.reward
             z = self._next_latent(out, u[t].repeat(p), eps[t].repeat(p, 1))
         self.steps_run += p * per * self.frames

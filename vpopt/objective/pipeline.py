@@ -8,12 +8,23 @@ The paper's pipeline, one stage after another, each cached in the run directory:
 4. ``cma.pkl``     the CMA-ES state, saved every ``checkpoint_every`` generations
 5. ``result.json`` the finished ``RunResult``
 
+The controller trains in the scene (``budget.controller_training = "real"``, the paper) or
+inside the MDN-RNN (``"dream"``, ``vpopt.objective.dream``); either way its logged
+evaluations run in the scene, so the score keeps the paper's definition.
+
+A VAE that collapses is retrained from the next derived seed, up to ``budget.vae_attempts``
+times; if every attempt collapses the run is still returned and stored, with
+``status = "collapsed"`` and the image-blind reference as its score (the agent sees
+nothing), so no run is ever dropped and a search learns that the viewpoint is hard.
+
 The run directory is ``runs_dir/<key>``, the key hashing (viewpoint, seed, budget, scene, code
-version). A finished run returns its stored result; a killed one resumes from its last
+version, the versions of the packages that compute f, the resolved device and precision).
+A finished run returns its stored result; a killed one resumes from its last
 stage file and, since every random stream is derived from ``seed`` through one
 ``numpy.random.SeedSequence`` and checkpoints carry their RNG state, ends with the score an
 uninterrupted run would have had. A file that fails its digest is redone, and so is every
-stage after it. torch runs single-threaded so that seeds can run side by side in processes.
+stage after it. torch and the BLAS libraries run single-threaded (threadpoolctl), so seeds can
+run side by side in processes and a score does not depend on how many there are.
 """
 
 from __future__ import annotations

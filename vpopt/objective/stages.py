@@ -24,7 +24,7 @@ from vpopt.objective.references import N_PARAMS
 from vpopt.scene.config import SceneConfig
 from vpopt.scene.viewpoint import Viewpoint
 from vpopt.worldmodel.checkpoint import CorruptCheckpointError, load_checkpoint, save_checkpoint
-from vpopt.worldmodel.compute import FrameEncoder
+from vpopt.worldmodel.compute import FrameEncoder, resolved
 from vpopt.worldmodel.mdrnn import MDRNN
 from vpopt.worldmodel.probe import probe_latents
 from vpopt.worldmodel.train_mdrnn import train_mdrnn
@@ -84,7 +84,8 @@ def vae_stage(run_dir: Path, data: dict, train_idx: np.ndarray, held_idx: np.nda
     return _model_stage(run_dir, "vae.ckpt", VAE, bars, budget.vae_epochs, lambda tick: train_vae(
         frames[train_idx], frames[held_idx], budget, seed,
         lambda e, n, m: tick(heldout=f"{m['heldout_loss']:.1f}"),
-        check_collapse=budget.check_collapse))
+        check_collapse=budget.check_collapse,
+        precision=resolved(budget.device, budget.precision)["precision"]))
 
 
 def latents(vae: VAE, frames: np.ndarray, budget: Budget) -> np.ndarray:
@@ -135,7 +136,8 @@ def controller_stage(run_dir: Path, viewpoint: Viewpoint, scene: SceneConfig, va
             dream = DreamEvaluator(mdrnn, ev.first_latents(), scene.max_step,
                                    scene.episode_frames, budget.dream_temperature,
                                    budget.dream_rollouts,
-                                   int(dream_ss.generate_state(1, np.uint32)[0]))
+                                   int(dream_ss.generate_state(1, np.uint32)[0]),
+                                   ev.encoder.precision)
             fitness = DreamFitness(dream, ev.evaluate, budget)
         resumed = cmaes.load_state(run_dir / "cma.pkl")
         done = resumed.generation if resumed else 0

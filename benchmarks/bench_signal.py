@@ -16,9 +16,9 @@ checkpoints) is copied to ``OUT/results/``, which is meant to be committed; a la
 with the same arguments skips every run found there. Runs of one batch go in parallel
 (``--n-jobs``); the score does not depend on it (``evaluate`` pins every thread pool).
 
-    python benchmarks/signal.py --name quick --budget quick --seeds 6
-    python benchmarks/signal.py --name standard --budget standard --seeds 6 --n-jobs 2
-    python benchmarks/signal.py --name quick --report-only      # the tables from OUT only
+    python benchmarks/bench_signal.py --name quick --budget quick --seeds 6
+    python benchmarks/bench_signal.py --name standard --budget standard --seeds 6 --n-jobs 2
+    python benchmarks/bench_signal.py --name quick --report-only      # the tables from OUT only
 """
 
 from __future__ import annotations
@@ -151,7 +151,7 @@ def markdown(summary: dict, meta: dict) -> str:
 
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--name", required=True, help="folder under benchmarks/signal/")
+    ap.add_argument("--name", required=True, help="folder under benchmarks/signal-results/")
     ap.add_argument("--budget", default="quick")
     ap.add_argument("--set", action="append", default=[], metavar="FIELD=VALUE")
     ap.add_argument("--scene-set", action="append", default=[], metavar="FIELD=VALUE")
@@ -169,7 +169,7 @@ def main(argv: list[str] | None = None) -> int:
         print(f"signal: {exc}", file=sys.stderr)
         return 2
     views = {"all": PAPER + FAR, "paper": PAPER, "far": FAR}[args.views]
-    out = Path(__file__).resolve().parent / "signal" / args.name
+    out = Path(__file__).resolve().parent / "signal-results" / args.name
     out.mkdir(parents=True, exist_ok=True)
     meta_path = out / "config.json"
     meta = {"budget": budget.to_dict(), "scene": scene.to_dict(), "root_seed": args.root_seed,
