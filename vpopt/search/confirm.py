@@ -122,7 +122,9 @@ def _statistics(config: StudyConfig, scores: list[float], base: list[float] | No
                 names: tuple[str, str], seeds: list[int], same: bool) -> dict[str, Any]:
     cfg = config.confirm
     out: dict[str, Any] = {"seeds": seeds, "scores": scores}
-    out["interval"] = stats.mean_interval(scores, confidence=cfg.confidence).to_dict()
+    out["interval"] = stats.mean_interval(  # seeded: a rerun writes the same numbers
+        scores, confidence=cfg.confidence, rng=np.random.default_rng(config.root_seed)
+    ).to_dict()
     if base is None:
         out["comparison"] = None
     elif same:
@@ -207,8 +209,9 @@ def _confirm(study: optuna.Study, config: StudyConfig, seeds: list[int],
     if base is not None:
         report["baseline"]["confirm"] = {
             "seeds": seeds, "scores": base_scores,
-            "interval": stats.mean_interval(base_scores,
-                                            confidence=config.confirm.confidence).to_dict()}
+            "interval": stats.mean_interval(
+                base_scores, confidence=config.confirm.confidence,
+                rng=np.random.default_rng(config.root_seed)).to_dict()}
 
 
 def _where(vp: dict[str, float]) -> str:
