@@ -13,6 +13,7 @@ from vpopt import stats
 from vpopt.cli import main
 from vpopt.report.analysis import _seeds, analyse
 from vpopt.report.data import load_report
+from vpopt.report.grid_config import StatsSpec
 from vpopt.report.paper import PAPER_TABLE3
 from vpopt.search.tables import RUN_COLUMNS
 
@@ -40,7 +41,9 @@ def report_of(tmp_path, runs: pd.DataFrame):
 
 def test_table_cells_are_the_stats_estimates(synthetic_grid):
     d = synthetic_grid["report_dir"]
-    summary = stats.summarize(pd.read_csv(d / "runs.csv")).set_index("key")
+    # The report's numbers are vpopt.stats' defaults with the report's seeded Generator.
+    summary = stats.summarize(pd.read_csv(d / "runs.csv"), rng=StatsSpec().rng())
+    summary = summary.set_index("key")
     cells = pd.read_csv(d / "table3.csv").set_index("key")
     views = pd.read_csv(d / "viewpoints.csv").set_index("key")
     assert len(cells) == 6 and len(views) == 6
@@ -50,6 +53,8 @@ def test_table_cells_are_the_stats_estimates(synthetic_grid):
         np.testing.assert_allclose(got["low"], summary["low"], rtol=0, atol=1e-12)
         np.testing.assert_allclose(got["high"], summary["high"], rtol=0, atol=1e-12)
         assert (got["n"] == summary["n"]).all()
+        assert (got["method"] == summary["method"]).all()
+    assert set(views["method"]) == {stats.DEFAULT_INTERVAL}
     for _, col in cells.groupby("theta"):  # bold = the better tilt in each pan column
         assert col["best_tilt"].sum() == 1 and col.loc[col["best_tilt"], "estimate"].iloc[0] \
             == col["estimate"].max()
@@ -65,9 +70,11 @@ def test_comparisons_are_the_paper_pairs_holm_corrected(synthetic_grid):
         "pan 0° vs 45° at tilt 30°", "pan 0° vs 90° at tilt 30°", "pan 45° vs 90° at tilt 30°",
         "pan 0° vs 45° at tilt 45°", "pan 0° vs 90° at tilt 45°", "pan 45° vs 90° at tilt 45°"]
     pairs = list(zip(comps["a"], comps["b"], strict=True))
-    redo = stats.pairwise(pd.read_csv(d / "runs.csv"), pairs=pairs)
-    np.testing.assert_allclose(comps["p_adjusted"], redo["p_adjusted"], atol=1e-12)
-    assert set(comps["correction"]) == {"holm"} and set(comps["test"]) == {"welch"}
+    redo = stats.pairwise(pd.read_csv(d / "runs.csv"), pairs=pairs, rng=StatsSpec().rng())
+    for col in ("p_value", "p_adjusted", "difference_low", "difference_high"):
+        np.testing.assert_allclose(comps[col], redo[col], atol=1e-12, err_msg=col)
+    assert set(comps["correction"]) == {"holm"}
+    assert set(comps["test"]) == {stats.DEFAULT_TEST}
     for col in ("statistic", "p_value", "hedges_g", "hedges_g_low", "hedges_g_high",
                 "difference_low", "difference_high", "power", "seeds_needed", "power_note"):
         assert comps[col].notna().all(), col

@@ -4,11 +4,14 @@
 (markdown, HTML, CSV, JSON, LaTeX, plots, the notebook) formats its :class:`Analysis`.
 All estimates come from :mod:`vpopt.stats`:
 
-- ``viewpoints``: :func:`vpopt.stats.summarize` (t interval of the mean score) for every
-  viewpoint with at least two runs, plus single-run viewpoints with no interval; the
-  normalised score's mean and interval likewise.
+- ``viewpoints``: :func:`vpopt.stats.summarize` (the stats default: bootstrap-t interval
+  of the mean score, t below 4 runs) for every viewpoint with at least two runs, plus
+  single-run viewpoints with no interval; the normalised score's mean and interval
+  likewise; ``collapsed`` / ``collapse_rate``: the runs whose VAE collapsed (scored as
+  image-blind, kept in every statistic: runs are never dropped).
 - ``comparisons``: :func:`vpopt.stats.pairwise`, one multiple-comparison family at a time
-  (``family``), with a ``question`` per row and a seeds-needed power note.
+  (``family``), with a ``question`` per row and a seeds-needed power note; the test is
+  ``StatsSpec.test`` (the stats default, bootstrap-t, unless the grid file names another).
   Grid family (a grid, or the paper's six points inside a study): tilt pairs at each pan
   and pan pairs at each tilt, the tests the paper's discussion rests on. Study family:
   the top viewpoints against the best of the paper's viewpoints.
@@ -25,6 +28,10 @@ at ``planning_alpha`` = alpha / m (Bonferroni over the m tests of the family: th
 strictest level Holm may apply, so the number suffices whatever the other tests show).
 Effects observed from 2 to 4 seeds are noisy, so the number is a rough guide, which the
 ``power_note`` text says.
+
+Resampling: every :mod:`vpopt.stats` call gets its own Generator seeded with
+``StatsSpec.seed`` (:meth:`StatsSpec.rng`), so rebuilding a report gives the same numbers
+and a fresh ``vpopt.stats`` call with ``rng=spec.rng()`` reproduces any of them.
 """
 
 from __future__ import annotations
@@ -72,23 +79,32 @@ class Analysis:
         return None if rated.empty else rated.sort_values("estimate").iloc[-1].to_dict()
 
 
-def _normalised(group: pd.DataFrame, confidence: float) -> tuple[float, float, float]:
+def _normalised(group: pd.DataFrame, spec: StatsSpec) -> tuple[float, float, float]:
     values = pd.to_numeric(group.get("normalised_score"), errors="coerce").to_numpy(float)
     if values.size == 0 or not np.all(np.isfinite(values)):
         return np.nan, np.nan, np.nan
     if values.size < 2:
         return float(values[0]), np.nan, np.nan
-    ci = stats.mean_interval(values, "t", confidence)
+    ci = stats.mean_interval(values, confidence=spec.confidence, rng=spec.rng())
     return ci.estimate, ci.low, ci.high
 
 
-def viewpoint_table(runs: pd.DataFrame, confidence: float) -> pd.DataFrame:
+def _collapses(runs: pd.DataFrame, table: pd.DataFrame) -> None:
+    """``table``'s ``collapsed`` (runs with status "collapsed") and ``collapse_rate``."""
+    status = runs["status"] if "status" in runs else pd.Series("ok", index=runs.index)
+    counts = (status.fillna("ok").astype(str) == "collapsed").groupby(runs["key"]).sum()
+    table["collapsed"] = [int(counts.get(k, 0)) for k in table["key"]]
+    table["collapse_rate"] = table["collapsed"] / table["n"]
+
+
+def viewpoint_table(runs: pd.DataFrame, spec: StatsSpec) -> pd.DataFrame:
     """One row per viewpoint, best first: estimate, low, high, method, n, seeds, ... ."""
+    confidence = spec.confidence
     counts = runs.groupby("key")["seed"].size()
     rated = runs[runs["key"].isin(counts[counts >= 2].index)]
     parts = []
     if not rated.empty:
-        summary = stats.summarize(rated, method="t", confidence=confidence)
+        summary = stats.summarize(rated, confidence=confidence, rng=spec.rng())
         parts.append(summary.rename(columns={"mean": "estimate"}))
     single = runs[runs["key"].isin(counts[counts < 2].index)]
     if not single.empty:
@@ -100,7 +116,7 @@ def viewpoint_table(runs: pd.DataFrame, confidence: float) -> pd.DataFrame:
             "warning": "one run: no interval", "seeds": single["seed"].astype(str)}))
     table = pd.concat(parts, ignore_index=True)
     groups = dict(tuple(runs.groupby("key")))
-    norm = [_normalised(groups[k], confidence) for k in table["key"]]
+    norm = [_normalised(groups[k], spec) for k in table["key"]]
     table["normalised_estimate"] = [v[0] for v in norm]
     table["normalised_low"] = [v[1] for v in norm]
     table["normalised_high"] = [v[2] for v in norm]
@@ -110,6 +126,7 @@ def viewpoint_table(runs: pd.DataFrame, confidence: float) -> pd.DataFrame:
                                                           strict=True)]
     table["paper"] = [paper_value(t, p) for t, p in zip(table["theta"], table["phi"],
                                                         strict=True)]
+    _collapses(runs, table)
     table = table.sort_values("estimate", ascending=False, kind="stable").reset_index(drop=True)
     table.insert(0, "rank", np.arange(1, len(table) + 1))
     return table
@@ -196,7 +213,7 @@ def _family(runs: pd.DataFrame, pairs: list[tuple[str, str, str]], family: str,
     try:
         out = stats.pairwise(runs[runs["key"].isin(keys)], test=spec.test,
                              correction=spec.correction, alpha=spec.alpha,
-                             rng=np.random.default_rng(0), pairs=[(a, b) for a, b, _ in pairs])
+                             rng=spec.rng(), pairs=[(a, b) for a, b, _ in pairs])
     except ValueError as exc:  # e.g. zero spread, unmatched seeds for a paired test
         notes.append(f"{family} comparisons skipped: {exc}")
         return None
@@ -209,7 +226,7 @@ def analyse(data: ReportData, spec: StatsSpec | None = None) -> Analysis:
     """The :class:`Analysis` of ``data`` (see the module docstring)."""
     spec = spec or stats_spec_of(data)
     runs, notes = analysis_runs(data.runs)
-    viewpoints = viewpoint_table(runs, spec.confidence)
+    viewpoints = viewpoint_table(runs, spec)
     thetas, phis = grid_axes(data, viewpoints)
     cells = grid_cells(viewpoints, thetas, phis) if thetas else pd.DataFrame()
     families = []
@@ -226,7 +243,7 @@ def analyse(data: ReportData, spec: StatsSpec | None = None) -> Analysis:
 
     return Analysis(runs, viewpoints, comparisons, cells, claims, _bands(data, runs, spec),
                     spec, thetas, phis, notes + _sample_notes(viewpoints),
-                    best_set(data, runs, viewpoints, spec.alpha))
+                    best_set(data, runs, viewpoints, spec.alpha, spec.rng()))
 
 
 def stats_spec_of(data: ReportData) -> StatsSpec:
@@ -254,11 +271,18 @@ def _bands(data: ReportData, runs: pd.DataFrame, spec: StatsSpec) -> pd.DataFram
 
 
 def _sample_notes(viewpoints: pd.DataFrame) -> list[str]:
+    notes = []
     single = int((viewpoints["n"] < 2).sum())
-    if not single:
-        return []
-    return [f"{single} viewpoint(s) have a single run: listed without an interval and "
-            "left out of the tests"]
+    if single:
+        notes.append(f"{single} viewpoint(s) have a single run: listed without an interval "
+                     "and left out of the tests")
+    collapsed = int(viewpoints["collapsed"].sum())
+    if collapsed:
+        where = int((viewpoints["collapsed"] > 0).sum())
+        notes.append(f"{collapsed} of {int(viewpoints['n'].sum())} runs at {where} "
+                     "viewpoint(s) had a collapsed VAE: they score as image-blind and are "
+                     "kept in every statistic (see the viewpoints table's collapsed column)")
+    return notes
 
 
 # --- power notes ---------------------------------------------------------------

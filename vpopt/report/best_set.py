@@ -3,7 +3,8 @@
 :func:`best_set` is the multiple comparison with the best of
 :func:`vpopt.search.decide.as_good_as_best`: a study's comes from its ``best.json``
 (computed on the confirm runs); a grid's is computed here from its runs, paired by seed
-on the seeds every rated viewpoint shares (Welch when fewer than two are shared).
+on the seeds every rated viewpoint shares (the unpaired default test of
+``vpopt.stats`` when fewer than two are shared), with the report's seeded Generator.
 :func:`grid_verdict` says, from the grid family of pairwise comparisons, whether the
 grid told any two viewpoints apart and which differences its seeds could have detected.
 """
@@ -15,11 +16,12 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
+from vpopt import stats
 from vpopt.search.decide import as_good_as_best
 
 
-def best_set(data: Any, runs: pd.DataFrame, viewpoints: pd.DataFrame, alpha: float
-             ) -> dict[str, Any] | None:
+def best_set(data: Any, runs: pd.DataFrame, viewpoints: pd.DataFrame, alpha: float,
+             rng: np.random.Generator | None = None) -> dict[str, Any] | None:
     """``{"members": [{"key", "theta", "phi"}...], "method", "alpha", ...}`` or None."""
     stored = (data.best or {}).get("as_good_as_best") if data.kind == "study" else None
     if stored:
@@ -34,8 +36,9 @@ def best_set(data: Any, runs: pd.DataFrame, viewpoints: pd.DataFrame, alpha: flo
     paired = len(common) >= 2
     scores = {k: (g.set_index("seed").loc[common, "score"] if paired else g["score"])
               .to_numpy(float).tolist() for k, g in groups.items()}
-    out = as_good_as_best(scores, common, alpha=alpha, test="paired" if paired else "welch",
-                          rng=np.random.default_rng(0))
+    test = stats.DEFAULT_PAIRED_TEST if paired else stats.DEFAULT_TEST
+    out = as_good_as_best(scores, common, alpha=alpha, test=test,
+                          rng=np.random.default_rng(0) if rng is None else rng)
     where = rated.set_index("key")
     out["members"] = [{"key": k, "theta": float(where.loc[k, "theta"]),
                        "phi": float(where.loc[k, "phi"])} for k in out["members"]]

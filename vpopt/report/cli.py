@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import argparse
 
-from vpopt.report.grid_config import CORRECTIONS, TESTS
+from vpopt.stats.choices import CORRECTIONS, DEFAULT_TEST, TESTS
 
 EPILOG = """\
 Writes into the report directory: summary.md, summary.html (self-contained, opens from
@@ -29,7 +29,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--format", default="md,html,csv,json,tex",
                         help="comma-separated formats: md, html, csv, json, tex (default: all)")
     parser.add_argument("--test", choices=TESTS,
-                        help="two-viewpoint test (default: the grid file's, else welch)")
+                        help=f"two-viewpoint test (default: the grid file's, else {DEFAULT_TEST})")
     parser.add_argument("--correction", choices=CORRECTIONS,
                         help="multiple-comparison correction (default: holm)")
     parser.add_argument("--alpha", type=float, help="significance level (default 0.05)")

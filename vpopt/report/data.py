@@ -19,6 +19,7 @@ import pandas as pd
 
 from vpopt.report import provenance
 from vpopt.report.provenance import Provenance
+from vpopt.search.tables import with_status
 from vpopt.stats import viewpoint_key
 
 REQUIRED = ("theta", "phi", "seed", "score")
@@ -80,6 +81,8 @@ def load_report(directory: str | Path) -> ReportData:
         raise ValueError(f"{directory} has no runs.csv: it is not a study or grid report "
                          "(run `vpopt grid` or `vpopt study` to make one)")
     runs = _read_csv(runs_path, "runs table")
+    if not runs.empty:
+        runs = with_status(runs)  # a runs.csv from before runs had a status: all "ok"
     missing = [c for c in REQUIRED if c not in runs.columns]
     if runs.empty or missing:
         raise ValueError(f"{runs_path} has no runs" if runs.empty else

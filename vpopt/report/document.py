@@ -62,7 +62,8 @@ def _headline(data: ReportData, a: Analysis) -> Section:
     if verdict is not None and verdict["significant"] == 0:
         blocks.append(("p", f"The grid cannot tell its viewpoints apart: none of its "
                             f"{verdict['n']} pairwise comparisons is significant "
-                            f"(Holm-corrected, alpha {verdict['alpha']:g}). The smallest "
+                            f"({a.spec.test} test, {a.spec.correction}-corrected, alpha "
+                            f"{verdict['alpha']:g}). The smallest "
                             f"difference these seeds could detect (80% power) is "
                             f"{verdict['mdd_low']:.3f} to {verdict['mdd_high']:.3f} score "
                             "units, depending on the pair."))
@@ -98,7 +99,8 @@ def _table3(a: Analysis) -> list[Section]:
     if not a.claims.empty:
         out.append(Section("Agreement with the paper", [
             ("table", T.claims_table(a)),
-            ("p", f"Significant: the Holm-corrected p of every test behind the claim is "
+            ("p", f"Significant: the {a.spec.correction}-corrected p of every test behind "
+                  "the claim is "
                   f"below {a.spec.alpha:g} in the claimed direction.")]))
     return out
 

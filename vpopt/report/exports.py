@@ -1,7 +1,8 @@
 """Machine-readable exports of an :class:`~vpopt.report.analysis.Analysis`.
 
 - ``viewpoints.csv`` / ``viewpoints.json``: one row per viewpoint (``VIEWPOINT_COLUMNS``:
-  estimate, interval, method, n, seeds, normalised score, the paper's value);
+  estimate, interval, method, n, collapsed runs and their rate, seeds, normalised score,
+  the paper's value);
   the JSON also carries the report's provenance.
 - ``comparisons.csv``: every test (``COMPARISON_COLUMNS`` first): statistic, p, corrected
   p, effect sizes with intervals, power and the seeds-needed note.
@@ -26,7 +27,8 @@ from vpopt.report.analysis import Analysis
 from vpopt.report.data import ReportData
 
 VIEWPOINT_COLUMNS = [
-    "rank", "key", "label", "theta", "phi", "radius", "n", "estimate", "low", "high",
+    "rank", "key", "label", "theta", "phi", "radius", "n", "collapsed", "collapse_rate",
+    "estimate", "low", "high",
     "confidence", "method", "warning", "median", "iqm", "std", "normalised_estimate",
     "normalised_low", "normalised_high", "paper", "seeds"]
 COMPARISON_COLUMNS = [

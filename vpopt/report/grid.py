@@ -38,7 +38,12 @@ from tqdm import tqdm
 from vpopt.objective.result import package_versions
 from vpopt.report.grid_config import GridConfig, paper_label
 from vpopt.search.runner import resolve_objective, run_one
-from vpopt.search.tables import CURVE_COLUMNS, RUN_COLUMNS, atomic_write_csv
+from vpopt.search.tables import (
+    CURVE_COLUMNS,
+    RUN_COLUMNS,
+    atomic_write_csv,
+    run_status,
+)
 
 log = logging.getLogger("vpopt.report")
 STAGE = "grid"
@@ -103,7 +108,7 @@ def grid_row(config: GridConfig, record: dict[str, Any], seed_index: int) -> dic
         "candidate": paper_label(vp["theta"], vp["phi"]), "theta": vp["theta"],
         "phi": vp["phi"], "radius": vp["radius"], "seed": int(record["seed"]),
         "seed_index": seed_index, "score": record["score"],
-        "normalised_score": record.get("normalised_score"),
+        "normalised_score": record.get("normalised_score"), "status": run_status(record),
         "budget": (record.get("budget") or {}).get("name", ""),
         "objective": record.get("objective", config.objective),
         "run_dir": record.get("run_dir", ""), "cache_key": record.get("cache_key", ""),
@@ -126,15 +131,21 @@ def curve_rows(config: GridConfig, record: dict[str, Any]) -> pd.DataFrame:
 
 
 def _old_rows(path: Path) -> dict[str, dict[str, Any]]:
-    """Rows of an existing ``runs.csv`` by cache key (to keep them unchanged on re-runs)."""
+    """Rows of an existing ``runs.csv`` by cache key (to keep them unchanged on re-runs).
+
+    A table written before runs had a ``status`` gets it from the run's record (``add``).
+    """
     if not path.exists():
         return {}
     try:
         old = pd.read_csv(path, dtype={"trial": "Int64"}, keep_default_na=True)
     except (pd.errors.EmptyDataError, pd.errors.ParserError):
         return {}
-    if list(old.columns) != RUN_COLUMNS:
+    if "status" not in old.columns:
+        old["status"] = ""
+    if sorted(old.columns) != sorted(RUN_COLUMNS):
         return {}
+    old = old[RUN_COLUMNS]
     old = old[old["stage"] == STAGE]
     return {str(r["cache_key"]): r for r in old.to_dict(orient="records") if r["cache_key"]}
 
@@ -154,8 +165,12 @@ class _Tables:
     def add(self, index: int, record: dict[str, Any]) -> None:
         row = grid_row(self.config, record, self.seed_index.get(int(record["seed"]), -1))
         kept = self.old.get(row["cache_key"])
-        # A run served from the cache keeps the row of the computation that made it.
-        self.rows[index] = kept if (kept is not None and row["cached"]) else row
+        # A run served from the cache keeps the row of the computation that made it
+        # (and, from a table older than the status column, gains the record's status).
+        if kept is not None and row["cached"]:
+            old = kept["status"]
+            row = {**kept, "status": old if isinstance(old, str) and old else row["status"]}
+        self.rows[index] = row
         self.curves[index] = curve_rows(self.config, record)
 
     def write(self) -> None:

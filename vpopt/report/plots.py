@@ -24,6 +24,7 @@ from typing import Any
 
 import numpy as np
 import pandas as pd
+from matplotlib import rc_context
 from matplotlib.figure import Figure
 
 from vpopt.report.analysis import Analysis
@@ -56,7 +57,9 @@ def save_figure(fig: Figure, plots_dir: Path, name: str) -> list[Path]:
     out = []
     for ext in ("png", "svg"):
         path = plots_dir / f"{name}.{ext}"
-        fig.savefig(path, dpi=120)
+        # No date and fixed ids in the SVG, so a rebuilt report is byte-identical.
+        with rc_context({"svg.hashsalt": "vpopt-report"}):
+            fig.savefig(path, dpi=120, metadata={"Date": None} if ext == "svg" else None)
         out.append(path)
     return out
 
@@ -161,7 +164,10 @@ def forest_figure(a: Analysis, prov: Provenance, top: int = 12) -> Figure:
     ax.set_yticks(y)
     ax.set_yticklabels([f"{r.key}{' (' + r.label + ')' if r.label else ''}  n={r.n}"
                         for r in vp.itertuples()], fontsize=8)
-    ax.set_xlabel(f"mean score over seeds, {a.spec.confidence:.0%} t interval")
+    from vpopt.report.tables import methods_text
+
+    ax.set_xlabel(f"mean score over seeds, {a.spec.confidence:.0%} "
+                  f"{methods_text(vp['method'])} interval")
     ax.grid(axis="x", alpha=0.3)
     return finish(fig, prov, f"Top {len(vp)} viewpoints")
 

@@ -11,6 +11,7 @@ from __future__ import annotations
 import html
 import math
 import re
+from collections import Counter
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -64,6 +65,18 @@ def _cell_text(row: dict[str, Any]) -> str:
     return text + ")"
 
 
+def methods_text(methods: Any) -> str:
+    """The interval methods a table's cells used, most used first: ``"bootstrap-t or t"``."""
+    names = Counter(str(m) for m in methods if isinstance(m, str) and m and m != "single run")
+    return " or ".join(name for name, _ in names.most_common()) or "no"
+
+
+def collapsed_text(row: dict[str, Any]) -> str:
+    """``"0"`` or ``"1 of 4 (25%)"``: the viewpoint's runs whose VAE collapsed."""
+    k, n = int(row.get("collapsed") or 0), int(row["n"])
+    return "0" if k == 0 else f"{k} of {n} ({k / n:.0%})"
+
+
 def table3_ours(a: Analysis) -> Table:
     """Table III laid out as the paper does: pan across, tilt down, the better tilt bold."""
     cells = a.cells.to_dict(orient="records")
@@ -75,9 +88,10 @@ def table3_ours(a: Analysis) -> Table:
             line.append(_c(_cell_text(cell), cell["best_tilt"]))
         rows.append(line)
     conf = f"{a.spec.confidence:.0%}"
+    methods = methods_text(a.cells.get("method", []))
     return Table([""] + [f"θ = {t:g}°" for t in a.thetas], rows,
                  caption=f"Table III (ours): top-25% mean reward per viewpoint, mean over "
-                         f"seeds [{conf} t interval] (n runs; normalised score)",
+                         f"seeds [{conf} {methods} interval] (n runs; normalised score)",
                  note="Bold: the better tilt in each pan column, as in the paper.",
                  align="l" + "c" * len(a.thetas))
 
@@ -134,13 +148,17 @@ def viewpoints_table(a: Analysis, top: int = 15) -> Table:
         rows.append([_c(r["rank"]), _c(r["key"]), _c(r.get("label") or ""), _c(r["n"]),
                      _c(interval(r["estimate"], r["low"], r["high"])),
                      _c(interval(r["normalised_estimate"], r["normalised_low"],
-                                 r["normalised_high"], 2)), _c(r["method"])])
+                                 r["normalised_high"], 2)), _c(r["method"]),
+                     _c(collapsed_text(r))])
     more = len(a.viewpoints) - top
+    notes = ["Collapsed: runs whose VAE collapsed; they score as image-blind and are "
+             "kept in every statistic."]
+    if more > 0:
+        notes.append(f"{more} more in viewpoints.csv.")
     return Table(["rank", "viewpoint", "paper", "n", "mean score [interval]",
-                  "normalised [interval]", "method"], rows,
+                  "normalised [interval]", "method", "collapsed"], rows,
                  caption=f"Viewpoints by mean score ({a.spec.confidence:.0%} intervals)",
-                 note=f"{more} more in viewpoints.csv" if more > 0 else "",
-                 align="rllrrrl")
+                 note=" ".join(notes), align="rllrrrlr")
 
 
 def comparisons_table(a: Analysis) -> Table:

@@ -19,7 +19,8 @@ below, which are also the ``--help`` of the dataclasses)::
 
 Unknown keys, wrong types and out-of-range values raise ``ValueError`` naming the key,
 the value and what is allowed, before anything opens a database or runs a trial. This
-module imports neither Optuna nor scikit-learn, so a bad file fails fast.
+module imports neither Optuna nor scikit-learn, so a bad file fails fast; the tests it
+accepts are ``vpopt.stats.TESTS``.
 """
 
 from __future__ import annotations
@@ -37,9 +38,9 @@ from vpopt.objective.budget import Budget, budget_from_table, get_budget
 from vpopt.scene.config import SceneConfig
 from vpopt.scene.viewpoint import PAPER_GRID
 from vpopt.search.space import SearchSpace
+from vpopt.stats.choices import DEFAULT_PAIRED_TEST, TESTS
 
 SAMPLER_NAMES = ("sphere-gp", "tpe", "gp", "qmc", "random", "grid")
-CONFIRM_TESTS = ("paired", "welch", "mannwhitney", "permutation")  # vpopt.stats.TESTS
 BASELINES = ("best-grid", "none") + tuple(label for label, _, _ in PAPER_GRID)
 _NAME = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.-]*$")
 _OBJECTIVE = re.compile(r"^[A-Za-z_][\w.]*:[A-Za-z_]\w*$")
@@ -121,9 +122,9 @@ class ConfirmConfig:
         "what each candidate is tested against: best-grid (the paper viewpoint with the "
         "highest posterior mean), a..f (that paper viewpoint) or none", default="best-grid")
     test: str = doc(
-        "vpopt.stats.compare test of candidate vs baseline: paired (runs matched by seed, "
-        "valid because every viewpoint gets the same seeds), welch, mannwhitney, "
-        "permutation", default="paired")
+        f"vpopt.stats.compare test of candidate vs baseline: {', '.join(TESTS)} (paired: "
+        "the bootstrap-t on per-seed differences, valid because every viewpoint gets the "
+        "same seeds)", default=DEFAULT_PAIRED_TEST)
     alpha: float = doc("significance level of the test", default=0.05)
     confidence: float = doc("confidence level of the reported intervals", default=0.95)
 
@@ -135,8 +136,8 @@ class ConfirmConfig:
                  f"confirm.min_separation must be in [0, 90] degrees, got {self.min_separation!r}")
         _require(self.baseline in BASELINES,
                  f"confirm.baseline must be one of {', '.join(BASELINES)}, got {self.baseline!r}")
-        _require(self.test in CONFIRM_TESTS,
-                 f"confirm.test must be one of {', '.join(CONFIRM_TESTS)}, got {self.test!r}")
+        _require(self.test in TESTS,
+                 f"confirm.test must be one of {', '.join(TESTS)}, got {self.test!r}")
         _require(0 < self.alpha < 1, f"confirm.alpha must be in (0, 1), got {self.alpha!r}")
         _require(0 < self.confidence < 1,
                  f"confirm.confidence must be in (0, 1), got {self.confidence!r}")

@@ -6,7 +6,7 @@ run on the same seeds, so comparisons are paired by seed):
 :func:`as_good_as_best`
     Multiple comparison with the best (Hsu's MCB in its Bonferroni form). Label ``i`` is
     *as good as the best* unless some other label ``j`` is better than it by a one-sided
-    test (paired t by default) at level ``alpha / (k - 1)``. Whatever the true means,
+    test (the paired bootstrap-t by default) at level ``alpha / (k - 1)``. Whatever the true means,
     the truly best viewpoint is in the set with probability at least ``1 - alpha``
     (familywise: it is dropped only if one of its ``k - 1`` one-sided tests rejects a
     true null). One-sided p-values come from :func:`vpopt.stats.compare`'s two-sided
@@ -45,7 +45,7 @@ POWER = 0.8
 def _compare(a: list[float], b: list[float], names: tuple[str, str], seeds: list[int],
              test: str, alpha: float, rng: Any) -> dict[str, Any] | None:
     try:
-        paired = {"seeds_a": seeds, "seeds_b": seeds} if test == "paired" else {}
+        paired = {"seeds_a": seeds, "seeds_b": seeds} if test in stats.PAIRED_TESTS else {}
         return stats.compare(a, b, test=test, alpha=alpha, power_target=POWER, names=names,
                              rng=rng, **paired).to_dict()
     except ValueError:  # zero spread, too few seeds: no test, hence no evidence
@@ -61,7 +61,7 @@ def _one_sided(comp: dict[str, Any] | None) -> float:
 
 
 def as_good_as_best(scores: dict[str, list[float]], seeds: list[int], *,
-                    alpha: float = 0.05, test: str = "paired",
+                    alpha: float = 0.05, test: str = stats.DEFAULT_PAIRED_TEST,
                     rng: Any = None) -> dict[str, Any]:
     """The labels not significantly worse than the best (module docstring).
 
@@ -94,7 +94,7 @@ def as_good_as_best(scores: dict[str, list[float]], seeds: list[int], *,
 
 
 def decide(candidates: dict[str, list[float]], baseline: tuple[str, list[float]] | None,
-           seeds: list[int], *, alpha: float = 0.05, test: str = "paired",
+           seeds: list[int], *, alpha: float = 0.05, test: str = stats.DEFAULT_PAIRED_TEST,
            rng: Any = None) -> dict[str, Any]:
     """The decided answer: ``{"label", "verdict", "comparison", "p_adjusted", ...}``.
 

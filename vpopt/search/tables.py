@@ -5,6 +5,9 @@ records in ``user_attrs["runs"]``, and the confirm stage's runs are study user a
 ``vpopt_confirm:<theta>:<phi>:<radius>:<seed>``. :func:`write_tables` rebuilds
 
 - ``runs.csv``: one row per run (``RUN_COLUMNS``), ``stage`` = ``search`` or ``confirm``;
+  ``status`` is the run's ``RunResult.status``: ``ok``, or ``collapsed`` (its VAE
+  collapsed and it scores as image-blind; kept, never dropped). Records stored before
+  the status existed read as ``ok`` (:func:`run_status`);
 - ``curves.csv``: one row per logged reward (``CURVE_COLUMNS``), long format;
 
 from scratch and swaps each in with ``os.replace``, so a reader never sees a half-written
@@ -18,16 +21,17 @@ from __future__ import annotations
 import os
 from collections.abc import Iterator
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
-import optuna
 import pandas as pd
-from optuna.trial import TrialState
+
+if TYPE_CHECKING:  # Optuna is imported where a study is read, not by the table readers
+    import optuna
 
 RUN_COLUMNS = [
     "study", "stage", "trial", "candidate", "theta", "phi", "radius", "seed", "seed_index",
-    "score", "normalised_score", "budget", "objective", "run_dir", "cache_key", "cached",
+    "score", "normalised_score", "status", "budget", "objective", "run_dir", "cache_key", "cached",
     "wall_s", "worker", "datetime_complete",
 ]
 CURVE_COLUMNS = ["study", "stage", "trial", "theta", "phi", "radius", "seed", "generation",
@@ -42,8 +46,25 @@ def confirm_key(viewpoint: dict[str, float], seed: int) -> str:
             f"{viewpoint['radius']:.6f}:{int(seed)}")
 
 
+def run_status(record: dict[str, Any]) -> str:
+    """A run record's status; ``"ok"`` for records written before runs had one."""
+    status = record.get("status")
+    return str(status) if status else "ok"
+
+
+def with_status(frame: pd.DataFrame) -> pd.DataFrame:
+    """``frame`` with a ``status`` column: an old runs.csv's missing status reads ``ok``."""
+    out = frame.copy()
+    if "status" not in out.columns:
+        out["status"] = "ok"
+    out["status"] = [s if isinstance(s, str) and s else "ok" for s in out["status"]]
+    return out
+
+
 def iter_runs(study: optuna.Study) -> Iterator[dict[str, Any]]:
     """Every stored run as ``{stage, trial, candidate, worker, datetime, record}``."""
+    from optuna.trial import TrialState
+
     trials = study.get_trials(deepcopy=False, states=(TrialState.COMPLETE,))
     for t in sorted(trials, key=lambda t: t.number):
         worker = t.user_attrs.get("worker") or {}
@@ -66,7 +87,7 @@ def _row(study_name: str, item: dict[str, Any], seed_index: dict[int, int]) -> d
         "candidate": item["candidate"], "theta": vp["theta"], "phi": vp["phi"],
         "radius": vp["radius"], "seed": rec["seed"],
         "seed_index": seed_index.get(int(rec["seed"]), -1), "score": rec["score"],
-        "normalised_score": rec.get("normalised_score"),
+        "normalised_score": rec.get("normalised_score"), "status": run_status(rec),
         "budget": (rec.get("budget") or {}).get("name", ""),
         "objective": rec.get("objective", ""), "run_dir": rec.get("run_dir", ""),
         "cache_key": rec.get("cache_key", ""), "cached": bool(rec.get("cached", False)),

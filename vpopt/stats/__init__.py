@@ -11,11 +11,24 @@ interval (``"paired"`` for runs matched by seed); t, Welch, paired t, Mann-Whitn
 permutation and percentile/BCa bootstrap stay selectable. Skewed samples, small-n
 fallbacks and unverified sizes are stated in each result's ``warning``/``note``. Every
 resampling function takes ``rng`` (a ``numpy.random.Generator``, an int seed or
-``None``) and never touches the global RNG.
+``None``) and never touches the global RNG. The accepted names and the defaults are
+``vpopt.stats.choices`` (``TESTS``, ``CORRECTIONS``, ``DEFAULT_TEST``, ...): the one list
+the search and report layers validate against.
 """
 
 from __future__ import annotations
 
+from vpopt.stats.choices import (
+    CORRECTIONS,
+    DEFAULT_CORRECTION,
+    DEFAULT_INTERVAL,
+    DEFAULT_PAIRED_TEST,
+    DEFAULT_TEST,
+    DIFFERENCE_METHODS,
+    MEAN_METHODS,
+    PAIRED_TESTS,
+    TESTS,
+)
 from vpopt.stats.curves import learning_curve_bands
 from vpopt.stats.effects import (
     cliffs_delta,
@@ -33,11 +46,9 @@ from vpopt.stats.frames import (
     summarize,
     viewpoint_key,
 )
-from vpopt.stats.hypothesis import TESTS, align_by_seed, compare, min_attainable_p
+from vpopt.stats.hypothesis import align_by_seed, compare, min_attainable_p
 from vpopt.stats.intervals import (
     COVERAGE_TOLERANCE,
-    DIFFERENCE_METHODS,
-    MEAN_METHODS,
     VERIFIED_MIN_N,
     difference_interval,
     mean_interval,
@@ -51,9 +62,15 @@ from vpopt.stats.power import (
 from vpopt.stats.results import Comparison, Interval, from_frame, to_frame
 
 __all__ = [
+    "CORRECTIONS",
     "COVERAGE_TOLERANCE",
+    "DEFAULT_CORRECTION",
+    "DEFAULT_INTERVAL",
+    "DEFAULT_PAIRED_TEST",
+    "DEFAULT_TEST",
     "DIFFERENCE_METHODS",
     "MEAN_METHODS",
+    "PAIRED_TESTS",
     "TESTS",
     "VERIFIED_MIN_N",
     "Comparison",

@@ -28,12 +28,12 @@ from vpopt.stats._checks import (
     check_number,
     check_probability,
 )
+from vpopt.stats.choices import CORRECTIONS, DEFAULT_INTERVAL, DEFAULT_TEST
 from vpopt.stats.hypothesis import compare
 from vpopt.stats.intervals import coverage_warning, join_warnings, mean_interval
 from vpopt.stats.results import Comparison, Interval, to_frame
 
 RUN_COLUMNS = ("theta", "phi", "seed", "score")
-CORRECTIONS = ("holm", "bonferroni", "fdr_bh", "none")
 
 
 #: Degrees: viewpoint keys print angles rounded to this (3 decimals).
@@ -152,7 +152,7 @@ def _seed_text(seeds) -> str:
     return ",".join(one(s) for s in sorted(seeds, key=lambda s: (str(type(s)), s)))
 
 
-def summarize(runs: pd.DataFrame, method: str = "bootstrap-t", confidence: float = 0.95,
+def summarize(runs: pd.DataFrame, method: str = DEFAULT_INTERVAL, confidence: float = 0.95,
               rng: RngLike = None) -> pd.DataFrame:
     """One row per viewpoint: theta, phi, key, n, mean, median, iqm, std, low, high, method,
     warning, seeds (comma-separated), confidence (and radius when ``runs`` has it).
@@ -205,7 +205,7 @@ def adjust(p_values, correction: str = "holm", alpha: float = 0.05) -> np.ndarra
     return multipletests(p, alpha=alpha, method=correction)[1]
 
 
-def pairwise(runs: pd.DataFrame, test: str = "bootstrap-t", correction: str = "holm",
+def pairwise(runs: pd.DataFrame, test: str = DEFAULT_TEST, correction: str = "holm",
              alpha: float = 0.05, rng: RngLike = None, pairs=None) -> pd.DataFrame:
     """One ``Comparison`` row per pair of viewpoints (all pairs, or ``pairs`` of keys).
 

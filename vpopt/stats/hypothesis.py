@@ -40,11 +40,10 @@ from vpopt.stats._checks import (
     check_sizes,
 )
 from vpopt.stats.bootstrap_t import bootstrap_t
+from vpopt.stats.choices import DEFAULT_TEST, PAIRED_TESTS, TESTS
 from vpopt.stats.intervals import BOOTSTRAP_T_MIN_N, difference_interval
 from vpopt.stats.results import Comparison
 
-TESTS = ("bootstrap-t", "welch", "mannwhitney", "permutation", "paired", "paired-t")
-PAIRED_TESTS = ("paired", "paired-t")
 #: The difference interval each test reports by default (p < alpha iff it excludes 0).
 INTERVAL_OF = {"bootstrap-t": "bootstrap-t", "welch": "welch", "mannwhitney": "welch",
                "permutation": "welch", "paired": "paired", "paired-t": "paired-t"}
@@ -198,7 +197,7 @@ def _small_n_test(test: str, x, y) -> str:
 def compare(
     a,
     b,
-    test: str = "bootstrap-t",
+    test: str = DEFAULT_TEST,
     alpha: float = 0.05,
     power_target: float = 0.8,
     rng: RngLike = None,

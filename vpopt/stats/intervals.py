@@ -44,10 +44,9 @@ from vpopt.stats._checks import (
     check_probability,
 )
 from vpopt.stats.bootstrap_t import bootstrap_t
+from vpopt.stats.choices import DEFAULT_INTERVAL, DIFFERENCE_METHODS, MEAN_METHODS
 from vpopt.stats.results import Interval
 
-MEAN_METHODS = ("bootstrap-t", "t", "bca", "percentile")
-DIFFERENCE_METHODS = ("bootstrap-t", "welch", "bca", "percentile", "paired", "paired-t")
 #: Fewest runs (per viewpoint) for a bootstrap-t interval; below it the t/Welch interval
 #: is used: with 3 runs 1 resample in 9 has zero spread and an infinite t.
 BOOTSTRAP_T_MIN_N = 4
@@ -200,7 +199,7 @@ def _small_n_fallback(n: int, method: str) -> str:
 
 def mean_interval(
     scores,
-    method: str = "bootstrap-t",
+    method: str = DEFAULT_INTERVAL,
     confidence: float = 0.95,
     rng: RngLike = None,
     n_resamples: int = 9999,
@@ -264,7 +263,7 @@ def _paired_interval(x, y, method, confidence, rng, n_resamples) -> Interval:
 def difference_interval(
     a,
     b,
-    method: str = "bootstrap-t",
+    method: str = DEFAULT_INTERVAL,
     confidence: float = 0.95,
     rng: RngLike = None,
     n_resamples: int = 9999,
