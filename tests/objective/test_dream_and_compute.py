@@ -124,6 +124,7 @@ def test_a_collapsed_vae_is_retried_then_kept_as_image_blind(runs_dir, view, sce
     assert again.cached and again.status == "collapsed"
 
 
+@pytest.mark.slow  # two real runs (~40 s on 2 cores)
 def test_scores_do_not_depend_on_n_jobs(tmp_path, scene):
     from vpopt.search.runner import run_many
 

@@ -18,6 +18,7 @@ from vpopt.scene import SceneConfig, Viewpoint
 SMOKE_STAGES = ("data.npz", "vae.ckpt", "mdrnn.ckpt", "cma.pkl", "result.json")
 
 
+@pytest.mark.slow  # real pipeline runs (10-100 s each on 2 cores)
 def test_smoke_evaluation_end_to_end(smoke_result, smoke):
     r = smoke_result
     assert len(r.curve) == smoke.n_logged
@@ -33,12 +34,14 @@ def test_smoke_evaluation_end_to_end(smoke_result, smoke):
         assert (Path(r.run_dir) / name).exists()
 
 
+@pytest.mark.slow  # real pipeline runs (10-100 s each on 2 cores)
 def test_second_call_hits_the_cache(smoke_result, runs_dir, smoke, view, scene):
     again = evaluate(view, 0, smoke, runs_dir, scene)
     assert again.cached
     assert again.score == smoke_result.score and again.curve == smoke_result.curve
 
 
+@pytest.mark.slow  # real pipeline runs (10-100 s each on 2 cores)
 def test_same_seed_same_score_in_a_fresh_cache(smoke_result, tmp_path, smoke, view, scene):
     fresh = evaluate(view, 0, smoke, tmp_path, scene)
     assert not fresh.cached
@@ -46,6 +49,7 @@ def test_same_seed_same_score_in_a_fresh_cache(smoke_result, tmp_path, smoke, vi
     assert fresh.curve == smoke_result.curve
 
 
+@pytest.mark.slow  # real pipeline runs (10-100 s each on 2 cores)
 def test_truncated_checkpoint_is_detected_and_redone(smoke_result, tmp_path, smoke, view, scene):
     first = evaluate(view, 1, smoke, tmp_path, scene)
     run_dir = Path(first.run_dir)
@@ -78,6 +82,7 @@ def _score_of(proc_out: str) -> float:
     return float(line.split()[1])
 
 
+@pytest.mark.slow  # real pipeline runs (10-100 s each on 2 cores)
 def test_run_killed_in_controller_stage_resumes_with_same_score(tmp_path):
     killed_dir, clean_dir = tmp_path / "killed", tmp_path / "clean"
     cmd = [sys.executable, "-c", KILL_SCRIPT]
@@ -119,6 +124,7 @@ def test_lockstep_equals_one_at_a_time():
     np.testing.assert_allclose(batched, naive, rtol=1e-5, atol=1e-4)
 
 
+@pytest.mark.slow  # real pipeline runs (10-100 s each on 2 cores)
 def test_cmaes_improves_the_logged_reward_on_the_scene():
     scene = SceneConfig()
     budget = get_budget("smoke", generations=24, popsize=6, eval_every=4)

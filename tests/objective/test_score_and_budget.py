@@ -51,6 +51,7 @@ def test_cli_overrides_are_typed():
         parse_overrides(["generations"], Budget)
 
 
+@pytest.mark.slow  # needs the real smoke run (smoke_result)
 def test_run_result_json_round_trip(smoke_result):
     again = RunResult.from_dict(smoke_result.to_dict())
     assert again.to_dict() == smoke_result.to_dict()

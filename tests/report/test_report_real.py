@@ -14,11 +14,15 @@ from html.parser import HTMLParser
 
 import numpy as np
 import pandas as pd
+import pytest
 from report_helpers import REPO, SMOKE_GRID, digest
 
 from vpopt import stats
 from vpopt.report.grid import run_grid
-from vpopt.report.grid_config import load_grid
+from vpopt.report.grid_config import StatsSpec, load_grid
+
+# The real objective: ~75 s for the grid on 2 cores. `.ci/run` runs these (-m slow).
+pytestmark = pytest.mark.slow
 
 FILES = ["runs.csv", "curves.csv", "grid.json", "summary.md", "summary.html",
          "viewpoints.csv", "viewpoints.json", "comparisons.csv", "table.tex", "table3.csv",
@@ -56,7 +60,7 @@ def test_real_grid_writes_every_file(real_grid):
 def test_real_table_cells_are_the_stats_estimates(real_grid):
     d = real_grid["report_dir"]
     runs = pd.read_csv(d / "runs.csv")
-    summary = stats.summarize(runs).set_index("key")
+    summary = stats.summarize(runs, rng=StatsSpec().rng()).set_index("key")
     cells = pd.read_csv(d / "table3.csv").set_index("key").loc[summary.index]
     np.testing.assert_allclose(cells["estimate"], summary["mean"], atol=1e-12, rtol=0)
     np.testing.assert_allclose(cells["low"], summary["low"], atol=1e-12, rtol=0)

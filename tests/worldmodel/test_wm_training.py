@@ -33,6 +33,7 @@ def trained_vae(blobs, tiny_budget):
     return model, history, calls
 
 
+@pytest.mark.slow  # trains a VAE (trained_vae, ~18 s)
 def test_vae_loss_decreases_and_model_passes_collapse_check(trained_vae, blobs):
     model, history, calls = trained_vae
     epochs = history["epochs"]
@@ -194,6 +195,7 @@ def test_schedule_halves_lr_stops_early_and_restores_best():
         Schedule(lr=1.0, max_epochs=2, batch=1, lr_patience=0, stop_patience=4)
 
 
+@pytest.mark.slow  # trains a VAE (trained_vae, ~18 s)
 def test_pipeline_latents_to_population_rollout(trained_vae, blobs, tiny_budget):
     """VAE means -> MDN-RNN -> cell + batched controllers, as the lead's CMA-ES loop does."""
     vae, _, _ = trained_vae
