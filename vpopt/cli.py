@@ -2,16 +2,26 @@
 
 Each entry of ``COMMANDS`` names a module that defines ``add_arguments(parser)`` and
 ``run(args) -> int``. Modules are imported only for the command being run (and for
-``--help``), so ``vpopt render`` never imports torch. A ``ValueError`` (bad input)
-becomes a one-line ``vpopt: error: ...`` on stderr and exit status 2; Ctrl-C exits 130.
+``--help``), so ``vpopt render`` never imports torch. Failures never show a traceback:
+a ``ValueError`` (bad input) becomes one line ``vpopt <command>: error: ...`` on stderr
+and exit status 2, an ``OSError`` (a path that cannot be read or written) one line and
+status 2, anything else one line and status 1 (``VPOPT_TRACEBACK=1`` shows the
+traceback); Ctrl-C exits 130. ``DESCRIPTION`` is what ``vpopt --help`` opens with.
 """
 
 from __future__ import annotations
 
 import argparse
 import importlib
+import os
 import sys
 from collections.abc import Sequence
+
+DESCRIPTION = """\
+vpopt chooses a camera viewpoint for teleoperating a robot arm without human subject
+experiments: a World-Models agent learns a reaching task from each candidate viewpoint's
+images, and the viewpoint it learns best from is the answer, with confidence intervals
+and tests. Start with `vpopt study studies/demo.toml`, then `vpopt report reports/demo`."""
 
 #: name -> (module, one-line summary)
 COMMANDS: dict[str, tuple[str, str]] = {
@@ -24,13 +34,31 @@ COMMANDS: dict[str, tuple[str, str]] = {
 
 
 def build_parser(only: str | None = None) -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(prog="vpopt", description=__doc__.splitlines()[0])
+    parser = argparse.ArgumentParser(prog="vpopt", description=DESCRIPTION,
+                                     formatter_class=argparse.RawDescriptionHelpFormatter)
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     for name, (module_name, summary) in COMMANDS.items():
         p = sub.add_parser(name, help=summary, description=summary)
         if only is None or only == name:
             importlib.import_module(module_name).add_arguments(p)
     return parser
+
+
+def positive_int(text: str) -> int:
+    """An ``argparse`` type: an integer >= 1 (``--size 0`` is refused, not replaced)."""
+    try:
+        value = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"must be a positive integer, got {text!r}") from None
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"must be a positive integer, got {text!r}")
+    return value
+
+
+def _os_error(exc: OSError) -> str:
+    if exc.filename and exc.strerror:
+        return f"{exc.filename}: {exc.strerror}"
+    return str(exc)
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -45,11 +73,24 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         return int(module.run(args) or 0)
     except ValueError as exc:
-        print(f"vpopt {args.command}: error: {exc}", file=sys.stderr)
-        return 2
+        return _fail(args.command, str(exc), 2)
+    except OSError as exc:  # a path that cannot be read or written
+        return _fail(args.command, _os_error(exc), 2)
     except KeyboardInterrupt:
         print(f"vpopt {args.command}: interrupted; completed work is saved", file=sys.stderr)
         return 130
+    except Exception as exc:  # noqa: BLE001 - one line, never a traceback (module doc)
+        if os.environ.get("VPOPT_TRACEBACK"):
+            raise
+        return _fail(args.command, f"{type(exc).__name__}: {exc} (VPOPT_TRACEBACK=1 shows "
+                     "where)", 1)
+
+
+def _fail(command: str, message: str, status: int) -> int:
+    """Print ``message`` as one line on stderr and return ``status``."""
+    line = " ".join(str(message).split())
+    print(f"vpopt {command}: error: {line}", file=sys.stderr)
+    return status
 
 
 if __name__ == "__main__":

@@ -4,7 +4,9 @@
 from __future__ import annotations
 
 import hashlib
+import os
 import textwrap
+import time
 from pathlib import Path
 
 REPO = Path(__file__).resolve().parents[2]
@@ -32,3 +34,18 @@ def write_grid(path: Path, body: str = "", *, name: str = "syn",
         """) + body + f"\n[grid]\n{grid}\n\n[budget]\npreset = \"smoke\"\n"
     path.write_text(text)
     return path
+
+
+def waits_for_two_workers(viewpoint, seed, budget, runs_dir, scene=None):
+    """``wrapped_peak`` whose runs first wait (up to 60 s) until two processes have started
+    one (pids noted in ``$VPOPT_TEST_PIDS``), so a parallel grid's jobs always reach both
+    workers however slowly one starts. Importable by loky workers: pytest puts this folder
+    on ``sys.path`` before any worker starts."""
+    from vpopt.search.synthetic import wrapped_peak
+
+    folder = Path(os.environ["VPOPT_TEST_PIDS"])
+    (folder / str(os.getpid())).touch()
+    deadline = time.monotonic() + 60
+    while len(list(folder.iterdir())) < 2 and time.monotonic() < deadline:
+        time.sleep(0.02)
+    return wrapped_peak(viewpoint, seed, budget, runs_dir, scene)

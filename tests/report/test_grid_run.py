@@ -118,8 +118,10 @@ def test_failed_runs_are_reported_and_the_rest_kept(tmp_path, flaky, capsys):
 
 
 def test_grid_runs_viewpoints_and_seeds_in_parallel(tmp_path, monkeypatch):
-    monkeypatch.setenv("VPOPT_SYNTHETIC_SLEEP", "0.3")
-    path = write_grid(tmp_path / "g.toml", objective="vpopt.search.synthetic:sleepy_wrapped_peak",
+    pids = tmp_path / "pids"
+    pids.mkdir()
+    monkeypatch.setenv("VPOPT_TEST_PIDS", str(pids))  # read by the workers' objective
+    path = write_grid(tmp_path / "g.toml", objective="report_helpers:waits_for_two_workers",
                       seeds=2, grid="thetas = [0, 90]\nphis = [30, 45]")
     result = run_grid(load_grid(path, {"n_jobs": 2}), progress=False)
     runs = pd.read_csv(result.runs_csv)

@@ -3,10 +3,10 @@
 from __future__ import annotations
 
 import json
+import os
 
 import numpy as np
 import pandas as pd
-import pytest
 from report_helpers import REPO
 
 from vpopt import stats
@@ -15,6 +15,7 @@ from vpopt.report.analysis import _seeds, analyse
 from vpopt.report.data import load_report
 from vpopt.report.grid_config import StatsSpec
 from vpopt.report.paper import PAPER_TABLE3
+from vpopt.search.runner import machine_info
 from vpopt.search.tables import RUN_COLUMNS
 
 
@@ -155,9 +156,7 @@ def test_report_cli_errors(tmp_path, capsys):
 
 def test_study_report(tmp_path, monkeypatch):
     monkeypatch.chdir(tmp_path)
-    study = REPO / "tests" / "search" / "synthetic.toml"
-    if not study.exists():
-        pytest.skip("the search layer's synthetic study file is not there")
+    study = REPO / "tests" / "search" / "synthetic.toml"  # committed: missing is a failure
     assert main(["study", str(study), "--no-progress", "--n-trials", "10"]) == 0
     assert main(["report", "reports/synthetic", "--no-renders"]) == 0
     d = tmp_path / "reports" / "synthetic"
@@ -166,4 +165,12 @@ def test_study_report(tmp_path, monkeypatch):
     assert "The study recommends" in md
     comps = pd.read_csv(d / "comparisons.csv")
     assert {"grid", "study"} <= set(comps["family"])
+    # The study records the same machine description as a grid, and every table states it.
+    machine = json.loads((d / "best.json").read_text())["provenance"]["machine"]
+    assert machine == {**machine_info(), "node": machine["node"]}
+    text = f"{machine['node']} ({machine['machine']}, {os.cpu_count()} CPUs, {machine['system']})"
+    assert f"machine: {text}" in md and "? CPUs" not in md
+    for name in ("viewpoints.csv", "comparisons.csv", "table3.csv", "agreement.csv"):
+        table = pd.read_csv(d / name)
+        assert set(table["machine"]) == {text} and set(table["budget"]) == {"smoke"}, name
     assert (d / "plots" / "plane.png").exists() and (d / "plots" / "plane.svg").exists()

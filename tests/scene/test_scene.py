@@ -25,7 +25,6 @@ def run_episode(env, policy, corner):
 def test_reward_is_negative_distance_from_pybullet_state(env):
     env.reset(corner="far_left")
     rng = np.random.default_rng(0)
-    total = 0.0
     rewards = []
     for _ in range(env.config.episode_frames):
         r = env.step(rng.uniform(-0.05, 0.05, 3))
@@ -34,11 +33,20 @@ def test_reward_is_negative_distance_from_pybullet_state(env):
         target = env.sim.body_position("target")
         assert r.reward == pytest.approx(-np.linalg.norm(target - tip), abs=1e-9)
         rewards.append(r.reward)
-        total += r.reward
-    assert len(rewards) == 50 and r.done
-    assert total == pytest.approx(sum(rewards))
+    assert len(rewards) == 50 and r.done and len(set(rewards)) > 1  # the arm moved
     with pytest.raises(RuntimeError, match="episode is over"):
         env.step(np.zeros(3))
+
+
+def test_episode_total_is_the_sum_of_frame_distances(env):
+    """Eq. 3: with zero actions the tip stays put (IK drifts it by well under a millimetre),
+    so the total is 50 x the start distance: not the mean, not 49 frames."""
+    env.reset(corner="near_right")
+    start = -np.linalg.norm(env.sim.body_position("target") - env.sim.link_position("robot", 6))
+    rewards = [env.step(np.zeros(3)).reward for _ in range(env.config.episode_frames)]
+    assert start < -0.05  # the target is not under the tip at the start
+    assert rewards == pytest.approx([start] * 50, abs=1e-3)
+    assert sum(rewards) == pytest.approx(50 * start, abs=0.02)
 
 
 def test_scripted_oracle_beats_random_and_reaches_every_corner(env):

@@ -9,8 +9,6 @@ import pandas as pd
 import pytest
 from search_helpers import calls, popen_cli, write_study
 
-from vpopt.search.storage import driver_url
-
 PG_URL = "postgresql://postgres@127.0.0.1:5432/test"
 
 pytestmark = pytest.mark.postgres
@@ -18,10 +16,11 @@ pytestmark = pytest.mark.postgres
 
 @pytest.fixture(scope="module")
 def postgres():
-    psycopg2 = pytest.importorskip("psycopg2")
+    import psycopg  # a dependency: SQLAlchemy's driver for a bare postgresql:// URL
+
     try:
-        psycopg2.connect(PG_URL, connect_timeout=3).close()
-    except psycopg2.OperationalError as exc:
+        psycopg.connect(PG_URL, connect_timeout=3).close()
+    except psycopg.OperationalError as exc:
         pytest.skip(f"PostgreSQL at {PG_URL} unreachable: {exc}".splitlines()[0])
     return PG_URL
 
@@ -47,7 +46,7 @@ def test_two_workers_finish_n_trials_together(tmp_path, postgres):
             p.kill()
     for p, (_, err) in zip(procs, outs, strict=True):
         assert p.returncode == 0, err
-    storage = optuna.storages.RDBStorage(driver_url(postgres))
+    storage = optuna.storages.RDBStorage(postgres)  # the bare URL, as a user types it
     try:
         study = optuna.load_study(study_name=name, storage=storage)
         trials = study.get_trials(deepcopy=False)
@@ -84,7 +83,7 @@ def test_dead_worker_on_another_host_is_retried_by_heartbeat(tmp_path, postgres)
         time.sleep(0.05)
     proc.kill()
     proc.wait(timeout=10)
-    storage = optuna.storages.RDBStorage(driver_url(postgres))
+    storage = optuna.storages.RDBStorage(postgres)  # the bare URL, as a user types it
     try:
         study = optuna.load_study(study_name=name, storage=storage)
         (dead,) = study.get_trials(states=(optuna.trial.TrialState.RUNNING,))

@@ -197,12 +197,25 @@ def test_grid_sampler_study_recommends_an_evaluated_point(tmp_path):
 
 
 def test_library_defaults_leave_optuna_usable(tmp_path):
-    """run_study works with a study file and returns plain data (no argv patching)."""
+    """run_study returns plain data and leaves Optuna as it found it: its log level and
+    the warning filters restored, the study readable by plain Optuna."""
+    import warnings
+
     path = write_study(tmp_path, n_trials=2, confirm__n_candidates=0, warm_start=False,
                        sampler__name="random")
-    result = _run(path)
+    before = optuna.logging.get_verbosity()
+    optuna.logging.set_verbosity(optuna.logging.DEBUG)
+    filters = list(warnings.filters)
+    try:
+        result = _run(path)
+        assert optuna.logging.get_verbosity() == optuna.logging.DEBUG
+        assert list(warnings.filters) == filters
+    finally:
+        optuna.logging.set_verbosity(before)
     assert result.finished and result.storage.startswith("sqlite:///")
-    assert isinstance(optuna.__version__, str)
+    study = optuna.load_study(study_name=result.name, storage=result.storage)
+    complete = study.get_trials(states=(optuna.trial.TrialState.COMPLETE,))
+    assert len(complete) == 2 and all(t.user_attrs["runs"] for t in complete)
 
 
 def test_dead_owner_detection():

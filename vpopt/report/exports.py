@@ -7,6 +7,8 @@
 - ``comparisons.csv``: every test (``COMPARISON_COLUMNS`` first): statistic, p, corrected
   p, effect sizes with intervals, power and the seeds-needed note.
 - ``table3.csv`` and ``agreement.csv`` when the report has a Table III layout.
+
+Every CSV table ends with ``budget`` and ``machine`` columns (the report's provenance).
 - ``table.tex``: Table III (ours, then the paper's) for a paper, or the top viewpoints.
 
 Every file is written to a temporary name and moved into place (``os.replace``).
@@ -89,21 +91,32 @@ def viewpoint_records(a: Analysis) -> list[dict[str, Any]]:
     return records
 
 
+def _stamped(frame: pd.DataFrame, data: ReportData) -> pd.DataFrame:
+    """``frame`` with the provenance columns every CSV table carries: budget and machine."""
+    out = frame.copy()
+    if not out.empty:
+        out["budget"] = data.provenance.budget
+        out["machine"] = data.provenance.machine_text()
+    return out
+
+
 def write_csv(data: ReportData, a: Analysis) -> list[Path]:
-    out = [write_frame(data.directory / "viewpoints.csv", _ordered(a.viewpoints,
-                                                                   VIEWPOINT_COLUMNS)),
+    out = [write_frame(data.directory / "viewpoints.csv",
+                       _stamped(_ordered(a.viewpoints, VIEWPOINT_COLUMNS), data)),
            write_frame(data.directory / "comparisons.csv",
-                       _ordered(a.comparisons, COMPARISON_COLUMNS))]
+                       _stamped(_ordered(a.comparisons, COMPARISON_COLUMNS), data))]
     if not a.cells.empty:
-        out.append(write_frame(data.directory / "table3.csv", a.cells))
-        out.append(write_frame(data.directory / "agreement.csv", a.claims))
+        out.append(write_frame(data.directory / "table3.csv", _stamped(a.cells, data)))
+        out.append(write_frame(data.directory / "agreement.csv", _stamped(a.claims, data)))
     return out
 
 
 def write_json(data: ReportData, a: Analysis) -> list[Path]:
     doc = {"name": data.name, "kind": data.kind, "provenance": data.provenance.to_dict(),
-           "stats": {"interval": f"t, {a.spec.confidence:g}", "test": a.spec.test,
-                     "correction": a.spec.correction, "alpha": a.spec.alpha},
+           "stats": {"interval": f"{T.methods_text(a.viewpoints['method'])}, "
+                                 f"{a.spec.confidence:g}", "test": a.spec.test,
+                     "correction": a.spec.correction, "alpha": a.spec.alpha,
+                     "seed": a.spec.seed},
            "viewpoints": viewpoint_records(a)}
     text = json.dumps(doc, indent=2, default=str, allow_nan=False)
     return [write_text(data.directory / "viewpoints.json", text + "\n")]

@@ -22,7 +22,6 @@ import datetime as dt
 import json
 import logging
 import os
-import platform
 import socket
 import sys
 from collections.abc import Iterator
@@ -37,7 +36,7 @@ from tqdm import tqdm
 
 from vpopt.objective.result import package_versions
 from vpopt.report.grid_config import GridConfig, paper_label
-from vpopt.search.runner import resolve_objective, run_one
+from vpopt.search.runner import machine_info, resolve_objective, run_one
 from vpopt.search.tables import (
     CURVE_COLUMNS,
     RUN_COLUMNS,
@@ -63,13 +62,6 @@ class GridResult:
     records: list[dict[str, Any]] = field(default_factory=list)
     failures: list[dict[str, Any]] = field(default_factory=list)
     note: str = ""
-
-
-def machine_info() -> dict[str, Any]:
-    """This machine as a report states it: host, architecture, OS, CPU count."""
-    return {"node": platform.node(), "machine": platform.machine(),
-            "system": f"{platform.system()} {platform.release()}",
-            "cpu_count": os.cpu_count(), "python": platform.python_version()}
 
 
 def safe_run(index: int, ref: str, viewpoint: Any, seed: int, budget: Any, runs_dir: str,

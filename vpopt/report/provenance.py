@@ -5,8 +5,9 @@ Every plot and table of a report states its :class:`Provenance` (``footer`` for 
 
 1. ``grid.json`` (written by ``vpopt grid``): the budget, the seed list, the machine the
    runs were made on and the versions from the runs' ``RunResult.versions``;
-2. ``best.json`` (written by ``vpopt study``): its ``provenance`` (budget, seeds, worker
-   host, versions of the finalising process);
+2. ``best.json`` (written by ``vpopt study``): its ``provenance`` (budget, seeds, the
+   machine description of the finalising process, the same ``machine_info`` a grid
+   records, and every worker host of a distributed study; versions);
 3. ``runs.csv`` alone: budget names, seeds and worker hosts from its columns, versions
    from a run's ``result.json`` when its ``run_dir`` is readable, else this machine's
    ``package_versions()`` (and the source says so).
@@ -134,8 +135,12 @@ def from_study(best: dict[str, Any], runs: pd.DataFrame) -> Provenance:
     budget = prov.get("budget") or {}
     versions = _run_versions(runs) or prov.get("versions") or {}
     worker = prov.get("worker") or {}
-    machine = {"node": worker.get("host") or _hosts(runs),
-               "machine": versions.get("machine", "?"), "cpu_count": None}
+    machine = dict(prov.get("machine") or {  # best.json from before studies recorded it
+        "node": worker.get("host") or _hosts(runs), "machine": versions.get("machine", "?"),
+        "cpu_count": None})
+    hosts = _hosts(runs)
+    if "," in hosts:  # a distributed study: name every worker host
+        machine["node"] = f"{machine.get('node', '?')}; workers {hosts}"
     return Provenance(
         budget=str(budget.get("name", "?")), budget_detail=budget,
         seeds=tuple(int(s) for s in prov.get("seeds") or ()),

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 
+from vpopt.cli import positive_int
 from vpopt.scene.config import SITES, SceneConfig
 from vpopt.scene.viewpoint import DEFAULT_RADIUS, PAPER_GRID, Viewpoint
 
@@ -15,7 +16,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="camera distance from the look-at point, metres (default %(default)s)")
     parser.add_argument("--paper-grid", action="store_true",
                         help="render the paper's six viewpoints (Table I) as a contact sheet")
-    parser.add_argument("--size", type=int, default=64,
+    parser.add_argument("--size", type=positive_int, default=64,
                         help="image side in pixels (the agent sees 64; use 256 to look)")
     parser.add_argument("--corner", default="far_left", choices=sorted(SITES),
                         help="which corner the target sits on")

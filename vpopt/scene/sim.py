@@ -30,29 +30,33 @@ def _libc_fflush() -> None:
 
 
 @contextmanager
-def _quiet_c_stdout() -> Iterator[None]:
-    """Send C-level writes to fd 1 to /dev/null: pybullet's C code prints its build banner
-    on import and ``argv[0]=`` on every connect, hundreds of lines over a study's progress
-    bar. Python's own ``sys.stdout`` is flushed first and restored in ``finally``."""
-    try:
-        fd = sys.stdout.fileno()
-    except (AttributeError, OSError, ValueError):  # no real fd (e.g. captured): nothing to do
-        yield
-        return
-    sys.stdout.flush()
-    saved = os.dup(fd)
+def _quiet_c_stdout(*streams: object) -> Iterator[None]:
+    """Send C-level writes to ``streams``' fds (default: stdout) to /dev/null: pybullet's C
+    code prints its build banner on stderr on import and ``argv[0]=`` on stdout on every
+    connect, hundreds of lines over a study's progress bar. The Python streams are
+    flushed first and their fds restored in ``finally``."""
+    fds = []
+    for stream in streams or (sys.stdout,):
+        try:
+            fds.append(stream.fileno())  # type: ignore[attr-defined]
+        except (AttributeError, OSError, ValueError):  # no real fd (e.g. captured): skip
+            continue
+        stream.flush()  # type: ignore[attr-defined]
+    saved = [os.dup(fd) for fd in fds]
     devnull = os.open(os.devnull, os.O_WRONLY)
     try:
-        os.dup2(devnull, fd)
+        for fd in fds:
+            os.dup2(devnull, fd)
         yield
     finally:
-        _libc_fflush()  # C stdio buffers what it printed; flush it while fd 1 is /dev/null
-        os.dup2(saved, fd)
+        _libc_fflush()  # C stdio buffers what it printed; flush it while the fds are null
+        for fd, old in zip(fds, saved, strict=True):
+            os.dup2(old, fd)
+            os.close(old)
         os.close(devnull)
-        os.close(saved)
 
 
-with _quiet_c_stdout():
+with _quiet_c_stdout(sys.stdout, sys.stderr):  # the build banner goes to stderr
     import pybullet
 import pybullet_data  # noqa: E402
 from pybullet_utils.bullet_client import BulletClient  # noqa: E402

@@ -38,7 +38,7 @@ from vpopt.scene.viewpoint import Viewpoint
 from vpopt.search.config import StudyConfig
 from vpopt.search.decide import as_good_as_best, decide, statement
 from vpopt.search.gp import Candidate, SphereGP, recommend
-from vpopt.search.runner import run_many
+from vpopt.search.runner import machine_info, run_many
 from vpopt.search.space import PAN, RADIUS, TILT
 from vpopt.search.storage import worker_info
 from vpopt.search.tables import confirm_key, iter_runs
@@ -151,7 +151,7 @@ def provenance(config: StudyConfig, study: optuna.Study, storage_url: str) -> di
         "n_complete": states.count(TrialState.COMPLETE),
         "n_failed": states.count(TrialState.FAIL), "versions": package_versions(),
         "date": dt.datetime.now(dt.UTC).isoformat(timespec="seconds"),
-        "worker": worker_info(), "argv": sys.argv,
+        "worker": worker_info(), "machine": machine_info(), "argv": sys.argv,
     }
 
 

@@ -10,6 +10,8 @@ process gets one BLAS/OpenMP (and so torch) thread, because several single-threa
 trainings beat one trainer fighting over the cores. Workers receive the objective as its
 ``module:function`` string and import it themselves, so any importable function works.
 A run's record is its ``RunResult.to_dict()`` (JSON-clean) plus ``wall_s`` and ``pid``.
+:func:`machine_info` is the machine description a study's ``best.json`` and a grid's
+``grid.json`` both record, so every report states it the same way.
 """
 
 from __future__ import annotations
@@ -20,6 +22,7 @@ import inspect
 import json
 import math
 import os
+import platform
 import time
 from collections.abc import Callable, Sequence
 from pathlib import Path
@@ -34,6 +37,13 @@ from vpopt.scene.config import SceneConfig
 from vpopt.scene.viewpoint import Viewpoint
 
 Objective = Callable[..., RunResult]
+
+
+def machine_info() -> dict[str, Any]:
+    """This machine as a report states it: host, architecture, OS, CPU count, Python."""
+    return {"node": platform.node(), "machine": platform.machine(),
+            "system": f"{platform.system()} {platform.release()}",
+            "cpu_count": os.cpu_count(), "python": platform.python_version()}
 
 
 @functools.lru_cache(maxsize=32)

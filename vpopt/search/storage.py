@@ -136,33 +136,12 @@ def _rdb(url: str, cfg: Any, sqlite: bool) -> RDBStorage:
             heartbeat_stale_trial_callback=RetryHeartbeatStaleTrialCallback())
 
 
-def driver_url(url: str) -> str:
-    """``url`` with an installed PostgreSQL driver spelled out.
-
-    SQLAlchemy 2.1 reads a bare ``postgresql://`` as psycopg 3, while the project
-    depends on psycopg2 (``psycopg2-binary``); use whichever is installed.
-    """
-    from sqlalchemy.engine import make_url
-
-    parsed = make_url(url)
-    if parsed.drivername != "postgresql":
-        return url
-    for module, driver in (("psycopg", "postgresql+psycopg"),
-                           ("psycopg2", "postgresql+psycopg2")):
-        try:
-            __import__(module)
-        except ImportError:
-            continue
-        return parsed.set(drivername=driver).render_as_string(hide_password=False)
-    return url
-
-
 def _connect(url: str, cfg: Any, sqlite: bool, attempts: int = 4) -> RDBStorage:
     """An RDBStorage; retried, because workers starting together on a fresh server
     database race to create Optuna's tables ("relation ... already exists")."""
     for attempt in range(attempts):
         try:
-            return _rdb(driver_url(url), cfg, sqlite=sqlite)
+            return _rdb(url, cfg, sqlite=sqlite)
         except Exception as exc:  # sqlalchemy errors: make them one readable line
             if attempt + 1 < attempts and not sqlite:
                 time.sleep(0.5 + random.random())
