@@ -6,6 +6,7 @@ import pytest
 from report_helpers import REPO, write_grid
 
 from vpopt.cli import main
+from vpopt.objective.budget import PRESETS
 from vpopt.report.grid_config import from_dict, load_grid, paper_label
 from vpopt.search.config import from_dict as study_from_dict
 
@@ -54,7 +55,7 @@ def test_flags_override_the_file(tmp_path):
     ({"seeds": "4"}, ["GridConfig.seeds", "expected int", "'4'"]),
     ({"seeds": 0}, ["seeds", "[1, 1000]", "0"]),
     ({"n_jobs": 0}, ["n_jobs", "0"]),
-    ({"budget": {"preset": "huge"}}, ["[budget]", "'huge'", "paper, quick, smoke"]),
+    ({"budget": {"preset": "huge"}}, ["[budget]", "'huge'", ", ".join(PRESETS)]),
     ({"budget": {"generation": 5}}, ["[budget]", "'generation'"]),
     ({"stats": {"test": "ttest"}}, ["stats.test", "welch"]),
     ({"scene": {"radius": 2}}, ["[scene]", "radius", "[grid]"]),

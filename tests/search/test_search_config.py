@@ -6,6 +6,7 @@ import pytest
 from search_helpers import ROOT, study_data, toml_dumps, write_study
 
 from vpopt import stats
+from vpopt.objective.budget import PRESETS
 from vpopt.search import config as cfg
 from vpopt.search.config import load_study
 from vpopt.search.factory import SAMPLERS, grid_values, make_sampler
@@ -90,7 +91,7 @@ BAD = [
     ({"confirm__test": "ttest"}, ["confirm.test", "'ttest'", "paired"]),
     ({"storage__url": "nowhere"}, ["storage.url", "'nowhere'"]),
     ({"name": "a b"}, ["name", "'a b'"]),
-    ({"budget__preset": "huge"}, ["budget", "'huge'", "paper, quick, smoke"]),
+    ({"budget__preset": "huge"}, ["budget", "'huge'", ", ".join(PRESETS)]),
 ]
 
 

@@ -66,6 +66,7 @@ def test_two_workers_finish_n_trials_together(tmp_path, postgres):
     assert full.worker.nunique() == 2
 
 
+@pytest.mark.slow  # waits out a heartbeat grace period (~8 s)
 def test_dead_worker_on_another_host_is_retried_by_heartbeat(tmp_path, postgres):
     """A worker killed mid-trial on "another machine": its heartbeat goes stale and the
     trial is failed and re-queued (RetryHeartbeatStaleTrialCallback) for a live worker."""

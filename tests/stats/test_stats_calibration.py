@@ -62,6 +62,7 @@ def test_reported_power_matches_measured_power(test, effect, n):
     assert abs(got - said) <= 0.06  # 600 sims: SE up to 0.02; the benchmark checks 0.02
 
 
+@pytest.mark.slow  # a calibration simulation (~8 s on 2 cores)
 def test_holm_controls_familywise_error_and_matches_statsmodels():
     fwer = cal.familywise_error("holm", 4, k=6, n_sims=600, rng=3)
     raw = cal.familywise_error("none", 4, k=6, n_sims=600, rng=3)
