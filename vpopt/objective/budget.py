@@ -3,7 +3,8 @@
 ``paper`` carries the paper's numbers (Table II: VAE 200 epochs, MDN-RNN 60, controller
 10,000 generations, learning rate 0.001, plateau halving after 5 epochs, stop after 30);
 where the paper is silent (data size, population, batch sizes) the choice is documented on
-the field. ``quick`` is minutes per run on a 2-core machine, ``smoke`` seconds, for tests.
+the field. ``standard`` is the largest budget a study on this 2-core machine affords (about
+5 minutes a run), ``quick`` a few minutes per run, ``smoke`` seconds, for tests.
 A study file overrides any field by name; a budget whose numbers differ from its preset
 records ``name="<preset>+custom"`` so nothing labelled ``paper`` runs with other numbers.
 """
@@ -93,9 +94,15 @@ class Budget:
     )
     device: str = doc("where networks run: auto (CUDA if present), cpu, cuda", default="auto")
     precision: str = doc(
-        "network arithmetic: auto (bf16 on CUDA or a CPU with AMX/AVX512-BF16, else fp32), "
-        "fp32, bf16. Results record the resolved value; it is part of the run's cache key",
+        "inference arithmetic (frame encoding, dreams): auto (bf16 on CUDA or a CPU with "
+        "AMX/AVX512-BF16, else fp32), fp32, bf16. Results record the resolved value; it "
+        "is part of the run's cache key",
         default="auto",
+    )
+    train_precision: str = doc(
+        "VAE training arithmetic: fp32 or bf16. fp32 by default: bf16 trained 1.2x faster "
+        "here but ended 3% worse on held-out loss (benchmarks/bench_training.py)",
+        default="fp32",
     )
 
     def __post_init__(self) -> None:
@@ -138,6 +145,9 @@ class Budget:
         if self.device not in DEVICES:
             raise ValueError(f"budget.device must be one of {', '.join(DEVICES)}, "
                              f"got {self.device!r}")
+        if self.train_precision not in ("fp32", "bf16"):
+            raise ValueError(f"budget.train_precision must be fp32 or bf16, "
+                             f"got {self.train_precision!r}")
         if self.precision not in PRECISIONS:
             raise ValueError(f"budget.precision must be one of {', '.join(PRECISIONS)}, "
                              f"got {self.precision!r}")
@@ -161,6 +171,13 @@ PRESETS: dict[str, Budget] = {
     "quick": Budget(name="quick", rollouts=100, vae_epochs=4, vae_batch=16, mdrnn_epochs=5,
                     lr_patience=2, stop_patience=4, generations=40, popsize=8,
                     checkpoint_every=10),
+    # The most this 2-core machine affords per run for a 30-trial, 2-seed study (about 5
+    # minutes a run on one core): quick's world model, 1.5x its controller generations.
+    # Dream training was measured not to transfer (docs/signal.md), so it trains in the
+    # scene. Whether it carries viewpoint signal is what benchmarks/bench_signal.py measures.
+    "standard": Budget(name="standard", rollouts=100, vae_epochs=4, vae_batch=16,
+                       mdrnn_epochs=5, lr_patience=2, stop_patience=4, generations=60,
+                       popsize=8, checkpoint_every=10),
     "smoke": Budget(name="smoke", rollouts=8, vae_epochs=1, mdrnn_epochs=1, vae_batch=32,
                     mdrnn_batch=4, generations=6, popsize=4, eval_every=2,
                     checkpoint_every=2, check_collapse=False),

@@ -30,6 +30,7 @@ switched lands in the run's result (``RunResult.controller``).
 
 from __future__ import annotations
 
+import time
 from collections.abc import Callable
 from typing import Any
 
@@ -56,7 +57,7 @@ class DreamEvaluator:
         self.max_step, self.frames = float(max_step), int(frames)
         self.temperature, self.rollouts, self.seed = float(temperature), int(rollouts), seed
         self.precision = precision  # "bf16": the cell under autocast, state kept in fp32
-        self.steps_run = 0
+        self.steps_run, self.seconds = 0, 0.0
 
     def _noise(self, generation: int) -> tuple[torch.Tensor, torch.Tensor]:
         """Shared ``(u (T, R*E), eps (T, R*E, L))`` for one generation."""
@@ -85,6 +86,7 @@ class DreamEvaluator:
     @torch.no_grad()
     def evaluate(self, params: np.ndarray, generation: int) -> np.ndarray:
         """Predicted totals ``(P, E)`` (mean over the ``R`` dreams per corner)."""
+        start = time.perf_counter()
         theta = torch.as_tensor(np.atleast_2d(params), dtype=torch.float32)
         p, e, r = theta.shape[0], self.z0.shape[0], self.rollouts
         u, eps = self._noise(generation)
@@ -102,6 +104,7 @@ class DreamEvaluator:
             totals += out.reward
             z = self._next_latent(out, u[t].repeat(p), eps[t].repeat(p, 1))
         self.steps_run += p * per * self.frames
+        self.seconds += time.perf_counter() - start
         return totals.view(p, r, e).mean(1).numpy().astype(np.float64)
 
 

@@ -18,6 +18,7 @@ baseline the benchmark compares against.
 
 from __future__ import annotations
 
+import time
 from collections.abc import Sequence
 
 import numpy as np
@@ -47,7 +48,7 @@ class PopulationEvaluator:
         self.corners = list(corners)
         n = max_candidates * len(self.corners)
         self.envs = [ReachEnv(viewpoint, scene) for _ in range(n)]
-        self.frames_run = 0
+        self.frames_run, self.seconds = 0, 0.0
 
     def close(self) -> None:
         for env in self.envs:
@@ -86,6 +87,7 @@ class PopulationEvaluator:
 
     @torch.no_grad()
     def _run(self, params: torch.Tensor, envs: list[ReachEnv], corners: list[str]) -> np.ndarray:
+        start = time.perf_counter()
         n, p = len(envs), params.shape[0]
         images = [env.reset(corner=c) for env, c in zip(envs, corners, strict=True)]
         totals = np.zeros(n)
@@ -107,4 +109,5 @@ class PopulationEvaluator:
                 if t + 1 < self.scene.episode_frames:
                     images = [env.render() for env in envs]
         self.frames_run += n * self.scene.episode_frames
+        self.seconds += time.perf_counter() - start
         return totals

@@ -172,8 +172,9 @@ def controller_record(budget: Budget, state: object, work: dict, collapses: list
     record = {"training": budget.controller_training, "vae_collapses": collapses,
               "frames": int(work["frames"]), "agent_steps": int(work["agent_steps"]),
               "generations_run": int(work["generations_run"])}
-    seconds = max(work["seconds"], 1e-9)
-    record["frames_per_s"] = work["frames"] / seconds
+    record["frames_per_s"] = work["frames"] / max(work["scene_seconds"], 1e-9)
+    if work["agent_steps"]:
+        record["agent_steps_per_s"] = work["agent_steps"] / max(work["dream_seconds"], 1e-9)
     dream = getattr(state, "extra", {}).get("dream")
     if dream is not None:
         record["dream_checks"] = [[int(g), None if rho != rho else float(rho)]

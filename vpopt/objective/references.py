@@ -14,6 +14,9 @@ once per (scene, controller budget, code version) and cached under ``runs_dir/re
 
 from __future__ import annotations
 
+import fcntl
+from collections.abc import Iterator
+from contextlib import contextmanager
 from pathlib import Path
 
 import numpy as np
@@ -46,27 +49,50 @@ def scripted_total(scene: SceneConfig, oracle: bool) -> float:
     return float(np.mean(totals))
 
 
-def blind_total(scene: SceneConfig, budget: Budget) -> float:
+def blind_total(scene: SceneConfig, budget: Budget, state_path: Path | None = None) -> float:
+    """The image-blind controller's score; its CMA-ES state is checkpointed at
+    ``state_path`` (if given), so a killed computation resumes."""
     corners = scene.target_corners
     with PopulationEvaluator(Viewpoint(0.0, 45.0), scene, None, None, corners,
                              budget.popsize, blind=True) as ev:
         state = cmaes.train(cmaes.real_fitness(ev.evaluate), ev.evaluate, N_PARAMS, budget,
-                            np.random.SeedSequence(0))
+                            np.random.SeedSequence(0), state_path)
     return top_quartile_mean([r for _, r in state.curve])
 
 
+@contextmanager
+def _exclusive(lock_path: Path) -> Iterator[None]:
+    """An exclusive ``flock`` on ``lock_path``: one process computes, the others wait."""
+    lock_path.parent.mkdir(parents=True, exist_ok=True)
+    with open(lock_path, "a+b") as fh:
+        fcntl.flock(fh.fileno(), fcntl.LOCK_EX)
+        try:
+            yield
+        finally:
+            fcntl.flock(fh.fileno(), fcntl.LOCK_UN)
+
+
 def references(scene: SceneConfig, budget: Budget, runs_dir: Path) -> dict[str, float]:
-    """``{"zero", "oracle", "blind"}`` for this scene and budget, computed once and cached."""
+    """``{"zero", "oracle", "blind"}`` for this scene and budget, computed once and cached.
+
+    Workers that miss the cache queue on a lock file, so the (at large budgets, long) blind
+    controller is trained by one process while the others wait and then read its result.
+    """
     cma = {k: getattr(budget, k) for k in _CMA_FIELDS}
     key = run_key({"scene": scene.to_dict(), "cma": cma, "code": code_version()})
-    path = Path(runs_dir) / "references" / f"{key}.json"
+    folder = Path(runs_dir) / "references"
+    path = folder / f"{key}.json"
     cached = load_json(path)
     if cached is not None:
         return cached
-    refs = {"zero": scripted_total(scene, oracle=False),
-            "oracle": scripted_total(scene, oracle=True),
-            "blind": blind_total(scene, budget)}
-    save_json(path, refs)
+    with _exclusive(folder / f"{key}.lock"):
+        cached = load_json(path)  # computed by another process while this one waited
+        if cached is not None:
+            return cached
+        refs = {"zero": scripted_total(scene, oracle=False),
+                "oracle": scripted_total(scene, oracle=True),
+                "blind": blind_total(scene, budget, folder / f"{key}.cma.pkl")}
+        save_json(path, refs)
     return refs
 
 

@@ -24,7 +24,7 @@ from vpopt.objective.references import N_PARAMS
 from vpopt.scene.config import SceneConfig
 from vpopt.scene.viewpoint import Viewpoint
 from vpopt.worldmodel.checkpoint import CorruptCheckpointError, load_checkpoint, save_checkpoint
-from vpopt.worldmodel.compute import FrameEncoder, resolved
+from vpopt.worldmodel.compute import FrameEncoder
 from vpopt.worldmodel.mdrnn import MDRNN
 from vpopt.worldmodel.probe import probe_latents
 from vpopt.worldmodel.train_mdrnn import train_mdrnn
@@ -85,7 +85,7 @@ def vae_stage(run_dir: Path, data: dict, train_idx: np.ndarray, held_idx: np.nda
         frames[train_idx], frames[held_idx], budget, seed,
         lambda e, n, m: tick(heldout=f"{m['heldout_loss']:.1f}"),
         check_collapse=budget.check_collapse,
-        precision=resolved(budget.device, budget.precision)["precision"]))
+        precision=budget.train_precision))
 
 
 def latents(vae: VAE, frames: np.ndarray, budget: Budget) -> np.ndarray:
@@ -147,6 +147,7 @@ def controller_stage(run_dir: Path, viewpoint: Viewpoint, scene: SceneConfig, va
                                 run_dir / "cma.pkl",
                                 lambda g, r: tick(reward=f"{r:.2f}"))
         work = {"seconds": time.perf_counter() - start, "frames": ev.frames_run,
-                "agent_steps": dream.steps_run if dream else 0,
+                "scene_seconds": ev.seconds, "agent_steps": dream.steps_run if dream else 0,
+                "dream_seconds": dream.seconds if dream else 0.0,
                 "generations_run": state.generation - done}
     return state, work

@@ -6,10 +6,12 @@ the CPU; ``cuda`` without one is a clear ``ValueError`` (never a silent CPU run)
 ``resolve_precision("auto" | "fp32" | "bf16", device)``: ``auto`` is bf16 on a CUDA device
 and on a CPU with native bf16 matrix units (Intel AMX or AVX-512 BF16, read from
 ``/proc/cpuinfo``), fp32 elsewhere. Measured here (Xeon with AMX, one thread, batch 32,
-``benchmarks/bench_objective.py``): the encoder in bf16 with ``channels_last`` runs about 4x
-faster than fp32; its latent means differ from fp32 by about 1% of their spread, which
-``tests/worldmodel/test_wm_compute.py`` bounds. The resolved pair is part of a run's cache
-key, so a bf16 result is never reused as an fp32 one.
+``benchmarks/bench_training.py``): the encoder of a trained VAE in bf16 with
+``channels_last`` takes 0.19 ms per image against 0.53 in fp32, and its latent means differ
+from fp32 by at most 2.3% of their spread (``tests/objective/test_dream_and_compute.py``
+bounds it at 2%, on an untrained VAE). The resolved pair is part of a run's cache key, so a
+bf16 result is never reused as an fp32 one. VAE training stays fp32 by default
+(``Budget.train_precision``).
 
 ``FrameEncoder`` is the one place frames become latents at inference time (the lockstep
 evaluator every frame, the latent stage once per run): uint8 ``(N, 3, 64, 64)`` ->
