@@ -58,9 +58,10 @@ def result_name(label: str, seed_index: int) -> str:
 
 def missing_tasks(out: Path, views: list, seeds: list[int]) -> list[tuple[str, int, Viewpoint,
                                                                           int]]:
+    """Seed-major, so an interrupted benchmark has every viewpoint at its first seeds."""
     done = {p.name for p in (out / "results").glob("*.json")}
-    return [(label, i, Viewpoint(t, p), seed) for label, t, p in views
-            for i, seed in enumerate(seeds) if result_name(label, i) not in done]
+    return [(label, i, Viewpoint(t, p), seed) for i, seed in enumerate(seeds)
+            for label, t, p in views if result_name(label, i) not in done]
 
 
 def run_missing(out: Path, views: list, seeds: list[int], budget: Budget, scene: SceneConfig,
