@@ -28,7 +28,7 @@ PRECISIONS = ("auto", "fp32", "bf16")
 class Budget:
     """Every knob of one run that costs time. Field docs are the CLI/study-file help."""
 
-    name: str = doc("preset this budget came from (paper, quick, smoke; '+custom' if changed)")
+    name: str = doc("preset this budget came from (paper, quick, standard, smoke; '+custom' if changed)")
     rollouts: int = doc("random-policy rollouts collected for VAE/MDN-RNN data (50 frames each)")
     heldout_fraction: float = doc("fraction of rollouts held out for early stopping", default=0.15)
     vae_epochs: int = doc("maximum VAE epochs (paper Table II: 200)", default=200)
