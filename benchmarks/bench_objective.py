@@ -9,6 +9,7 @@ lockstep evaluator in two processes at once (population halves, one per core). U
 networks cost exactly what trained ones do, so none are trained here. ``--quick-eval`` also
 times one full ``quick`` evaluation (minutes). Targets (issue 3): stock lockstep >= 75% of
 render-only and >= 1.3x naive; simplified >= 2x naive and >= 1,000 frames/s on two cores.
+A last table sets fp32 beside bf16 (``channels_last`` encoder, autocast dream cell).
 """
 
 from __future__ import annotations
@@ -22,7 +23,7 @@ import time
 import numpy as np
 
 
-def _evaluator(detail: str, popsize: int):
+def _evaluator(detail: str, popsize: int, precision: str = "fp32"):
     import torch
 
     from vpopt.objective.lockstep import PopulationEvaluator
@@ -34,7 +35,7 @@ def _evaluator(detail: str, popsize: int):
     torch.manual_seed(0)
     scene = SceneConfig(visual_detail=detail)
     return PopulationEvaluator(Viewpoint(45, 30), scene, VAE().eval(), MDRNN().eval().cell(),
-                               scene.target_corners, popsize)
+                               scene.target_corners, popsize, precision=precision)
 
 
 def _params(popsize: int) -> np.ndarray:
@@ -50,8 +51,9 @@ def render_fps(ev, frames: int = 400) -> float:
     return frames / (time.perf_counter() - start)
 
 
-def lockstep_fps(detail: str, popsize: int, naive: bool = False) -> float:
-    with _evaluator(detail, popsize) as ev:
+def lockstep_fps(detail: str, popsize: int, naive: bool = False,
+                 precision: str = "fp32") -> float:
+    with _evaluator(detail, popsize, precision) as ev:
         run = ev.evaluate_naive if naive else ev.evaluate
         run(_params(popsize)[:1])  # warm-up
         before, start = ev.frames_run, time.perf_counter()
@@ -68,6 +70,31 @@ def two_process_fps(detail: str, popsize: int) -> float:
         # each worker times its own half; they run at the same time, so the rates add
         rates = Parallel(n_jobs=2)(delayed(lockstep_fps)(detail, half) for _ in range(2))
     return float(sum(rates))
+
+
+def dream_steps_per_s(popsize: int, precision: str, generations: int = 3) -> float:
+    """Agent-steps/s of ``DreamEvaluator`` (2 dreams per corner, temperature 1)."""
+    import torch
+
+    from vpopt.objective.dream import DreamEvaluator
+    from vpopt.worldmodel.mdrnn import MDRNN
+
+    torch.set_num_threads(1)
+    torch.manual_seed(0)
+    dream = DreamEvaluator(MDRNN().eval(), torch.randn(4, 32), 0.05, 50, 1.0, 2, 0, precision)
+    dream.evaluate(_params(popsize), 0)  # warm-up
+    steps, seconds = dream.steps_run, dream.seconds
+    for g in range(1, generations + 1):
+        dream.evaluate(_params(popsize), g)
+    return (dream.steps_run - steps) / (dream.seconds - seconds)
+
+
+def precision_table(popsize: int) -> None:
+    print("\n| precision | lockstep fps (simplified) | dream agent-steps/s (popsize 24) |")
+    print("|---|---|---|")
+    for precision in ("fp32", "bf16"):
+        fps = lockstep_fps("simplified", popsize, precision=precision)
+        print(f"| {precision} | {fps:.0f} | {dream_steps_per_s(24, precision):.0f} |")
 
 
 def quick_eval_seconds() -> float:
@@ -99,6 +126,7 @@ def main() -> None:
         both = two_process_fps(detail, args.popsize)
         print(f"| {detail} | {render:.0f} | {lock:.0f} | {naive:.0f} | {lock / render:.2f} | "
               f"{lock / naive:.2f} | {both:.0f} |")
+    precision_table(args.popsize)
     if args.quick_eval:
         print(f"\nquick evaluation (simplified scene, theta=90 phi=30, seed 0): "
               f"{quick_eval_seconds():.0f} s wall")

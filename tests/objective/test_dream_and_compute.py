@@ -134,3 +134,10 @@ def test_scores_do_not_depend_on_n_jobs(tmp_path, scene):
     two = run_many("vpopt.objective:evaluate", tasks, budget, tmp_path / "b", scene, 2)
     assert [r["score"] for r in one] == [r["score"] for r in two]
     assert [r["curve"] for r in one] == [r["curve"] for r in two]
+
+
+def test_budget_settings_are_the_ones_compute_resolves():
+    from vpopt.objective import budget
+    from vpopt.worldmodel import compute
+
+    assert budget.DEVICES == compute.DEVICES and budget.PRECISIONS == compute.PRECISIONS

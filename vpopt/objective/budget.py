@@ -18,8 +18,8 @@ from typing import Any
 from vpopt.config import doc, replace_checked
 
 CONTROLLER_TRAINING = ("real", "dream")
-#: kept in step with ``vpopt.worldmodel.compute`` (which the budget must not import: the
-#: world model's layer sits below the objective's)
+#: the settings ``vpopt.worldmodel.compute`` resolves, repeated so that reading a budget
+#: (every CLI's --help) does not import torch; a test checks the two agree
 DEVICES = ("auto", "cpu", "cuda")
 PRECISIONS = ("auto", "fp32", "bf16")
 
@@ -28,7 +28,8 @@ PRECISIONS = ("auto", "fp32", "bf16")
 class Budget:
     """Every knob of one run that costs time. Field docs are the CLI/study-file help."""
 
-    name: str = doc("preset this budget came from (paper, quick, standard, smoke; '+custom' if changed)")
+    name: str = doc(
+        "preset this budget came from (paper, quick, standard, smoke; '+custom' if changed)")
     rollouts: int = doc("random-policy rollouts collected for VAE/MDN-RNN data (50 frames each)")
     heldout_fraction: float = doc("fraction of rollouts held out for early stopping", default=0.15)
     vae_epochs: int = doc("maximum VAE epochs (paper Table II: 200)", default=200)

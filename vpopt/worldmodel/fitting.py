@@ -22,11 +22,30 @@ import time
 from collections.abc import Callable, Iterator
 from contextlib import contextmanager
 from dataclasses import dataclass
-from typing import Any
+from typing import Any, Protocol
 
 import numpy as np
 import torch
 from torch import nn
+
+
+class TrainingBudget(Protocol):
+    """The training fields ``train_vae`` and ``train_mdrnn`` read (``vpopt.objective.Budget``
+    has them all; the world model's layer does not import the objective's, which sits
+    above it)."""
+
+    vae_lr: float
+    vae_epochs: int
+    vae_batch: int
+    vae_kl_tolerance: float
+    mdrnn_lr: float
+    mdrnn_epochs: int
+    mdrnn_batch: int
+    mdrnn_reward_weight: float
+    seq_len: int
+    lr_patience: int
+    stop_patience: int
+
 
 #: progress(epoch (1-based), max_epochs, metrics of that epoch)
 Progress = Callable[[int, int, dict[str, Any]], None]

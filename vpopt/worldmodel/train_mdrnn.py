@@ -23,8 +23,15 @@ from typing import Any
 import numpy as np
 import torch
 
-from vpopt.objective.budget import Budget
-from vpopt.worldmodel.fitting import MeanMeter, Progress, Schedule, fit, generator, seeded_init
+from vpopt.worldmodel.fitting import (
+    MeanMeter,
+    Progress,
+    Schedule,
+    TrainingBudget,
+    fit,
+    generator,
+    seeded_init,
+)
 from vpopt.worldmodel.mdrnn import MDRNN, mdrnn_loss
 
 
@@ -114,7 +121,7 @@ def _mdrnn_epoch(model: MDRNN, data: SequenceSet, batch: int, gen: torch.Generat
 def train_mdrnn(
     latents_train: Any, actions_train: Any, rewards_train: Any,
     latents_heldout: Any, actions_heldout: Any, rewards_heldout: Any,
-    budget: Budget, seed: int, progress: Progress | None = None, *,
+    budget: TrainingBudget, seed: int, progress: Progress | None = None, *,
     hidden: int = 256, n_gaussians: int = 5, eval_batch: int = 256, window_stride: int = 1,
 ) -> tuple[MDRNN, dict[str, Any]]:
     """Train an ``MDRNN`` on ``(R, T, L)`` latents, ``(R, T, A)`` actions, ``(R, T)`` rewards.

@@ -24,9 +24,16 @@ from typing import Any
 import numpy as np
 import torch
 
-from vpopt.objective.budget import Budget
 from vpopt.worldmodel.compute import autocast
-from vpopt.worldmodel.fitting import MeanMeter, Progress, Schedule, fit, generator, seeded_init
+from vpopt.worldmodel.fitting import (
+    MeanMeter,
+    Progress,
+    Schedule,
+    TrainingBudget,
+    fit,
+    generator,
+    seeded_init,
+)
 from vpopt.worldmodel.vae import VAE, to_float_images, vae_loss
 
 
@@ -153,7 +160,7 @@ def _vae_epoch(model: VAE, frames: np.ndarray, batch: int, gen: torch.Generator,
     return meter.means()
 
 
-def train_vae(frames_train: Any, frames_heldout: Any, budget: Budget, seed: int,
+def train_vae(frames_train: Any, frames_heldout: Any, budget: TrainingBudget, seed: int,
               progress: Progress | None = None, *, latent_dim: int = 32,
               check_collapse: bool = True, eval_batch: int = 256,
               precision: str = "fp32") -> tuple[VAE, dict[str, Any]]:
