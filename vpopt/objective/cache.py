@@ -3,8 +3,10 @@
 A run's key is the SHA-256 of (viewpoint, seed, budget, scene, code version); the code
 version hashes the source of the layers that compute f (scene, world model, objective), so
 an edit to any of them never silently reuses old results. Every stage file is written to a
-temporary name and ``os.replace``d into place with a ``.sha256`` sidecar; a reader that finds
-the file missing, truncated or not matching its digest gets ``None`` and redoes the stage.
+temporary name and ``os.replace``d into place, its SHA-256 digest in its first line
+(``VPOPT-STAGE <hex>``), like the model checkpoints: one file, one write, so no kill can
+leave a file and a digest that disagree. A reader that finds the file missing, truncated or
+not matching its digest gets ``None`` and redoes the stage.
 """
 
 from __future__ import annotations
@@ -47,30 +49,31 @@ def _digest(data: bytes) -> str:
     return hashlib.sha256(data).hexdigest()
 
 
-def write_atomic(path: Path, data: bytes) -> None:
-    """Write ``data`` and its digest so that a crash leaves either the old file or the new.
+_HEADER = b"VPOPT-STAGE "
 
-    The data goes first: a crash between the two writes leaves a digest that does not
-    match, which readers treat as a missing file.
-    """
-    write_bytes_atomic(path, data)
-    write_bytes_atomic(path.with_name(path.name + ".sha256"), _digest(data).encode())
+
+def write_atomic(path: Path, data: bytes) -> None:
+    """Write ``_HEADER + sha256(data) + newline + data`` so a crash leaves the old file or
+    the new one, never a mismatch between a file and its digest."""
+    write_bytes_atomic(path, _HEADER + _digest(data).encode() + b"\n" + data)
 
 
 def read_verified(path: Path) -> bytes | None:
-    """The file's bytes if it exists and matches its sidecar digest, else ``None``."""
-    sidecar = path.with_name(path.name + ".sha256")
-    if not path.exists() or not sidecar.exists():
+    """The payload if ``path`` exists, carries the header and matches its digest; else ``None``
+    (files of the earlier sidecar format read as missing and are recomputed)."""
+    try:
+        blob = path.read_bytes()
+    except FileNotFoundError:
         return None
-    data = path.read_bytes()
-    if sidecar.read_text().strip() != _digest(data):
+    head, sep, data = blob.partition(b"\n")
+    if not sep or not head.startswith(_HEADER):
         return None
-    return data
+    return data if head[len(_HEADER):].decode(errors="replace") == _digest(data) else None
 
 
 def remove(path: Path) -> None:
     path.unlink(missing_ok=True)
-    path.with_name(path.name + ".sha256").unlink(missing_ok=True)
+    path.with_name(path.name + ".sha256").unlink(missing_ok=True)  # the earlier sidecar format
 
 
 def save_npz(path: Path, **arrays: np.ndarray) -> None:

@@ -15,7 +15,6 @@ Every plot and table of a report states its :class:`Provenance` (``footer`` for 
 
 from __future__ import annotations
 
-import json
 import textwrap
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -23,6 +22,7 @@ from typing import Any
 
 import pandas as pd
 
+from vpopt.objective.cache import load_json
 from vpopt.objective.result import package_versions
 
 #: Packages named in a footer (the full dict goes into the documents).
@@ -105,9 +105,8 @@ def _per_viewpoint(runs: pd.DataFrame) -> str:
 def _run_versions(runs: pd.DataFrame) -> dict[str, str] | None:
     """Versions from the first readable run directory's ``result.json``."""
     for run_dir in runs.get("run_dir", pd.Series(dtype=str)).dropna().astype(str)[:20]:
-        path = Path(run_dir) / "result.json"
-        try:
-            versions = json.loads(path.read_text()).get("versions")
+        try:  # a stage file: digest header, then JSON (vpopt.objective.cache)
+            versions = (load_json(Path(run_dir) / "result.json") or {}).get("versions")
         except (OSError, ValueError):
             continue
         if versions:
