@@ -60,6 +60,32 @@ def run(args: argparse.Namespace) -> int:
     print(f"{viewpoint.label()} seed={args.seed} budget={budget.name}: "
           f"score {result.score:.3f} (normalised {norm}; blind {refs['blind']:.2f}, "
           f"oracle {refs['oracle']:.2f}){' [cached]' if result.cached else ''}")
-    print(f"target-corner probe accuracy {result.probe['corner_accuracy']:.2f} "
-          f"(chance {result.probe['chance']:.2f}); run dir {result.run_dir}")
+    if result.status == "collapsed":
+        print(f"every VAE attempt collapsed ({len(result.controller['vae_collapses'])}): the "
+              "run is kept and scored as image-blind")
+    else:
+        print(f"target-corner probe accuracy {result.probe['corner_accuracy']:.2f} "
+              f"(chance {result.probe['chance']:.2f}); run dir {result.run_dir}")
+    for line in controller_lines(result.controller):
+        print(line)
     return 0
+
+
+def controller_lines(record: dict) -> list[str]:
+    """How the controller trained, in words (the dream's checks, the throughput)."""
+    lines = []
+    if record.get("frames"):
+        lines.append(f"controller: {record['training']} training, {record['frames']} scene "
+                     f"frames at {record['frames_per_s']:.0f}/s")
+    if record.get("agent_steps"):
+        lines.append(f"dream: {record['agent_steps']} agent-steps at "
+                     f"{record.get('agent_steps_per_s', 0):.0f}/s")
+    checks = record.get("dream_checks") or []
+    if checks:
+        rhos = ", ".join(f"g{g}: {'n/a' if r is None else f'{r:.2f}'}" for g, r in checks)
+        lines.append(f"dream vs scene ranking (Spearman) {rhos}")
+        switched = record.get("dream_switched_at")
+        lines.append("the dream kept ranking candidates; it trained to the end" if switched
+                     is None else f"the ranking fell below dream_min_spearman at generation "
+                     f"{switched}: the remaining generations trained in the scene")
+    return lines
