@@ -141,3 +141,20 @@ def test_budget_settings_are_the_ones_compute_resolves():
     from vpopt.worldmodel import compute
 
     assert budget.DEVICES == compute.DEVICES and budget.PRECISIONS == compute.PRECISIONS
+
+
+@pytest.mark.slow
+@pytest.mark.skipif(not cpu_has_bf16(), reason="no native bf16 on this CPU")
+def test_a_short_runs_score_in_bf16_agrees_with_fp32(tmp_path, view, scene):
+    from vpopt.objective import evaluate
+
+    budget = dict(generations=4, eval_every=2, checkpoint_every=2)
+    fp32 = evaluate(view, 0, get_budget("smoke", precision="fp32", **budget), tmp_path, scene)
+    bf16 = evaluate(view, 0, get_budget("smoke", precision="bf16", **budget), tmp_path, scene)
+    assert fp32.compute["precision"] == "fp32" and bf16.compute["precision"] == "bf16"
+    # stated tolerance: 5% of the blind-to-oracle span (the unit the normalised score uses)
+    span = fp32.references["oracle"] - fp32.references["blind"]
+    assert abs(bf16.score - fp32.score) <= 0.05 * span
+    again = evaluate(view, 0, get_budget("smoke", precision="bf16", **budget), tmp_path / "b",
+                     scene)
+    assert again.score == bf16.score  # deterministic: same seed, same machine, same score
