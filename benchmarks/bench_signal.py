@@ -25,6 +25,8 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
+import platform
 import sys
 import time
 from pathlib import Path
@@ -62,6 +64,23 @@ def missing_tasks(out: Path, views: list, seeds: list[int]) -> list[tuple[str, i
     done = {p.name for p in (out / "results").glob("*.json")}
     return [(label, i, Viewpoint(t, p), seed) for i, seed in enumerate(seeds)
             for label, t, p in views if result_name(label, i) not in done]
+
+
+def this_machine() -> str:
+    model = next((line.split(":", 1)[1].strip() for line in
+                  Path("/proc/cpuinfo").read_text().splitlines()
+                  if line.startswith("model name")), platform.processor() or "?")
+    return f"{platform.machine()} {model}, {os.cpu_count()} cores"
+
+
+def same_config(old: dict, new: dict) -> bool:
+    """Whether ``new`` continues ``old``: equal on every field ``old`` recorded. A field a
+    later version added (absent from ``old``) must be at its default, which the preset
+    check already guarantees, so it does not split a benchmark in two."""
+    if old["root_seed"] != new["root_seed"]:
+        return False
+    return all(old[part] == {k: new[part].get(k) for k in old[part]}
+               for part in ("budget", "scene"))
 
 
 def run_missing(out: Path, views: list, seeds: list[int], budget: Budget, scene: SceneConfig,
@@ -175,13 +194,16 @@ def main(argv: list[str] | None = None) -> int:
     meta_path = out / "config.json"
     meta = {"budget": budget.to_dict(), "scene": scene.to_dict(), "root_seed": args.root_seed,
             "scene_note": ", ".join(args.scene_set) or "paper default"}
+    if meta_path.exists() and not same_config(json.loads(meta_path.read_text()), meta):
+        print(f"signal: {out} holds runs of another budget/scene/root seed; "
+              "use another --name", file=sys.stderr)
+        return 2
     if meta_path.exists():
-        old = json.loads(meta_path.read_text())
-        if {k: old[k] for k in ("budget", "scene", "root_seed")} != \
-                {k: meta[k] for k in ("budget", "scene", "root_seed")}:
-            print(f"signal: {out} holds runs of another budget/scene/root seed; "
-                  "use another --name", file=sys.stderr)
-            return 2
+        meta = json.loads(meta_path.read_text())
+    if not args.report_only:  # every machine that ran part of it is named in the tables
+        meta.setdefault("machines", [])
+        if this_machine() not in meta["machines"]:
+            meta["machines"].append(this_machine())
     meta_path.write_text(json.dumps(meta, indent=1, sort_keys=True))
     seeds = seed_list(args.root_seed, args.seeds)
     if not args.report_only:
@@ -193,8 +215,8 @@ def main(argv: list[str] | None = None) -> int:
     if not results:
         print("no results yet")
         return 0
-    machine = results[0]["versions"].get("machine", "?")
-    meta["machine"] = f"{machine}, torch {results[0]['versions'].get('torch')}"
+    machines = "; ".join(meta.get("machines", [])) or "machine not recorded"
+    meta["machine"] = f"{machines}; torch {results[0]['versions'].get('torch')}"
     summary = summarise(results)
     text = markdown(summary, meta)
     (out / "summary.md").write_text(text + "\n")
