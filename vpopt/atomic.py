@@ -1,4 +1,4 @@
-"""Crash-safe file writes shared by every layer (run caches, checkpoints, tables)."""
+"""Crash-safe file writes shared by every layer (run caches, checkpoints, tables, reports)."""
 
 from __future__ import annotations
 
@@ -26,3 +26,8 @@ def write_bytes_atomic(path: str | os.PathLike[str], data: bytes) -> Path:
         Path(tmp).unlink(missing_ok=True)
         raise
     return path
+
+
+def write_text_atomic(path: str | os.PathLike[str], text: str) -> Path:
+    """:func:`write_bytes_atomic` of ``text`` encoded as UTF-8."""
+    return write_bytes_atomic(path, text.encode("utf-8"))

@@ -38,12 +38,14 @@ def write_grid(path: Path, body: str = "", *, name: str = "syn",
 
 def waits_for_two_workers(viewpoint, seed, budget, runs_dir, scene=None):
     """``wrapped_peak`` whose runs first wait (up to 60 s) until two processes have started
-    one (pids noted in ``$VPOPT_TEST_PIDS``), so a parallel grid's jobs always reach both
-    workers however slowly one starts. Importable by loky workers: pytest puts this folder
-    on ``sys.path`` before any worker starts."""
+    one (pids noted in ``<runs_dir>/pids``: the argument every worker gets, unlike an
+    environment variable a reused loky worker never saw), so a parallel grid's jobs always
+    reach both workers however slowly one starts. Importable by loky workers: pytest puts
+    this folder on ``sys.path`` before any worker starts."""
     from vpopt.search.synthetic import wrapped_peak
 
-    folder = Path(os.environ["VPOPT_TEST_PIDS"])
+    folder = Path(runs_dir) / "pids"
+    folder.mkdir(parents=True, exist_ok=True)
     (folder / str(os.getpid())).touch()
     deadline = time.monotonic() + 60
     while len(list(folder.iterdir())) < 2 and time.monotonic() < deadline:

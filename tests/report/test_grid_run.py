@@ -117,10 +117,7 @@ def test_failed_runs_are_reported_and_the_rest_kept(tmp_path, flaky, capsys):
     assert (d / "summary.md").exists()  # the report covers what completed
 
 
-def test_grid_runs_viewpoints_and_seeds_in_parallel(tmp_path, monkeypatch):
-    pids = tmp_path / "pids"
-    pids.mkdir()
-    monkeypatch.setenv("VPOPT_TEST_PIDS", str(pids))  # read by the workers' objective
+def test_grid_runs_viewpoints_and_seeds_in_parallel(tmp_path):
     path = write_grid(tmp_path / "g.toml", objective="report_helpers:waits_for_two_workers",
                       seeds=2, grid="thetas = [0, 90]\nphis = [30, 45]")
     result = run_grid(load_grid(path, {"n_jobs": 2}), progress=False)

@@ -13,10 +13,10 @@ from vpopt import stats
 from vpopt.cli import main
 from vpopt.report.analysis import _seeds, analyse
 from vpopt.report.data import load_report
-from vpopt.report.grid_config import StatsSpec
 from vpopt.report.paper import PAPER_TABLE3
 from vpopt.search.runner import machine_info
 from vpopt.search.tables import RUN_COLUMNS
+from vpopt.stats import StatsSpec
 
 
 def runs_table(values: dict[tuple[float, float], float], seeds: int = 4, sd: float = 0.01,

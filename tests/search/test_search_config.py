@@ -130,7 +130,7 @@ def test_tables_agree_with_other_layers():
 
 
 def test_confirm_and_report_read_the_one_list_of_tests():
-    from vpopt.report.grid_config import StatsSpec
+    from vpopt.stats import StatsSpec
 
     # Every test vpopt.stats offers is accepted by the study file and the report ...
     for name in stats.TESTS:

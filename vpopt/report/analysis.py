@@ -46,8 +46,8 @@ import pandas as pd
 
 from vpopt import stats
 from vpopt.report.data import ReportData, analysis_curves, analysis_runs
-from vpopt.report.grid_config import StatsSpec
 from vpopt.report.paper import agreement, paper_value
+from vpopt.stats import StatsSpec
 
 TOP_K = 5
 #: seeds per viewpoint beyond which a power note just says "more than this".

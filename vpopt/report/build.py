@@ -25,7 +25,7 @@ from typing import Any
 
 from vpopt.report.analysis import Analysis, analyse
 from vpopt.report.data import ReportData, load_report
-from vpopt.report.grid_config import StatsSpec
+from vpopt.stats import StatsSpec
 
 FORMATS = ("md", "html", "csv", "json", "tex")
 log = logging.getLogger("vpopt.report")

@@ -11,19 +11,19 @@
 Every CSV table ends with ``budget`` and ``machine`` columns (the report's provenance).
 - ``table.tex``: Table III (ours, then the paper's) for a paper, or the top viewpoints.
 
-Every file is written to a temporary name and moved into place (``os.replace``).
+Every file is written atomically (``vpopt.atomic``: a temporary name, fsync, ``os.replace``).
 """
 
 from __future__ import annotations
 
 import json
 import math
-import os
 from pathlib import Path
 from typing import Any
 
 import pandas as pd
 
+from vpopt.atomic import write_text_atomic
 from vpopt.report import tables as T
 from vpopt.report.analysis import Analysis
 from vpopt.report.data import ReportData
@@ -43,11 +43,7 @@ COMPARISON_COLUMNS = [
 
 
 def write_text(path: Path, text: str) -> Path:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
-    tmp.write_text(text, encoding="utf-8")
-    os.replace(tmp, path)
-    return path
+    return write_text_atomic(path, text)
 
 
 def write_frame(path: Path, frame: pd.DataFrame) -> Path:

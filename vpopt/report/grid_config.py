@@ -29,13 +29,11 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-import numpy as np
-
 from vpopt.config import doc, read_toml, replace_checked
 from vpopt.objective.budget import Budget, budget_from_table, get_budget
 from vpopt.scene.config import SceneConfig
 from vpopt.scene.viewpoint import DEFAULT_RADIUS, PAPER_GRID, Viewpoint
-from vpopt.stats.choices import CORRECTIONS, DEFAULT_CORRECTION, DEFAULT_TEST, TESTS
+from vpopt.stats.choices import StatsSpec
 
 _NAME = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.-]*$")
 _OBJECTIVE = re.compile(r"^[A-Za-z_][\w.]*:[A-Za-z_]\w*$")
@@ -89,40 +87,6 @@ class GridSpec:
 
     def to_dict(self) -> dict[str, Any]:
         return {"thetas": list(self.thetas), "phis": list(self.phis), "radius": self.radius}
-
-
-@dataclass(frozen=True)
-class StatsSpec:
-    """How the report compares viewpoints (``[stats]``; names and defaults: ``vpopt.stats``).
-
-    The report's intervals are ``vpopt.stats``' default (bootstrap-t), drawn from a
-    Generator seeded with ``seed`` (:meth:`rng`), so a rebuilt report shows the same
-    numbers.
-    """
-
-    test: str = doc(f"two-viewpoint test: {', '.join(TESTS)}", default=DEFAULT_TEST)
-    correction: str = doc(f"multiple-comparison correction: {', '.join(CORRECTIONS)}",
-                          default=DEFAULT_CORRECTION)
-    alpha: float = doc("significance level of the corrected tests", default=0.05)
-    confidence: float = doc("confidence level of the intervals", default=0.95)
-    power: float = doc("target power of the seeds-needed note", default=0.8)
-    seed: int = doc("seeds the report's resampling (bootstrap intervals and tests)",
-                    default=0)
-
-    def __post_init__(self) -> None:
-        _require(isinstance(self.seed, int) and not isinstance(self.seed, bool)
-                 and self.seed >= 0, f"stats.seed must be an integer >= 0, got {self.seed!r}")
-        _require(self.test in TESTS, f"stats.test must be one of {', '.join(TESTS)}, "
-                 f"got {self.test!r}")
-        _require(self.correction in CORRECTIONS, "stats.correction must be one of "
-                 f"{', '.join(CORRECTIONS)}, got {self.correction!r}")
-        for key in ("alpha", "confidence", "power"):
-            value = getattr(self, key)
-            _require(0 < value < 1, f"stats.{key} must be in (0, 1), got {value!r}")
-
-    def rng(self) -> np.random.Generator:
-        """A fresh ``numpy.random.Generator`` seeded with ``seed`` (one per stats call)."""
-        return np.random.default_rng(self.seed)
 
 
 @dataclass(frozen=True)

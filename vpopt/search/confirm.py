@@ -33,6 +33,7 @@ import optuna
 from optuna.trial import TrialState
 
 from vpopt import stats
+from vpopt.atomic import write_text_atomic
 from vpopt.objective.result import package_versions
 from vpopt.scene.viewpoint import Viewpoint
 from vpopt.search.config import StudyConfig
@@ -253,8 +254,5 @@ def _decide(config: StudyConfig, report: dict[str, Any], seeds: list[int]) -> No
 
 
 def write_json(path: Path, data: dict[str, Any]) -> None:
-    """Write ``data`` as JSON via a temporary file and ``os.replace``."""
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
-    tmp.write_text(json.dumps(data, indent=2, sort_keys=False, default=str) + "\n")
-    os.replace(tmp, path)
+    """Write ``data`` as indented JSON with :func:`vpopt.atomic.write_text_atomic`."""
+    write_text_atomic(path, json.dumps(data, indent=2, sort_keys=False, default=str) + "\n")

@@ -47,6 +47,7 @@ from typing import Any
 
 import numpy as np
 
+from vpopt.atomic import write_text_atomic
 from vpopt.objective.budget import Budget
 from vpopt.objective.result import RunResult, package_versions, top_quartile_mean
 from vpopt.scene.config import SceneConfig
@@ -157,9 +158,7 @@ def _evaluate(name: str, viewpoint: Viewpoint, seed: int, budget: Budget, runs_d
         scene=(scene or SceneConfig()).to_dict(), score=score, curve=curve,
         timings={"total": time.perf_counter() - t0}, versions=_versions(),
         run_dir=str(folder), cache_key=key, objective=f"{__name__}:{name}")
-    tmp = path.with_suffix(f".tmp{os.getpid()}")
-    tmp.write_text(result.to_json())
-    os.replace(tmp, path)
+    write_text_atomic(path, result.to_json())
     _append(folder / "calls.log", f"{key} {viewpoint.theta} {viewpoint.phi} {seed} {os.getpid()}")
     return result
 

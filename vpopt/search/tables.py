@@ -10,7 +10,7 @@ records in ``user_attrs["runs"]``, and the confirm stage's runs are study user a
   the status existed read as ``ok`` (:func:`run_status`);
 - ``curves.csv``: one row per logged reward (``CURVE_COLUMNS``), long format;
 
-from scratch and swaps each in with ``os.replace``, so a reader never sees a half-written
+from scratch and swaps each in atomically (``vpopt.atomic``), so a reader never sees a half-written
 file and the tables can hold neither lost nor duplicated rows (a killed trial never
 became COMPLETE, so its partial runs are not in the storage). This is what
 ``vpopt.stats`` and ``vpopt report`` read.
@@ -18,13 +18,14 @@ became COMPLETE, so its partial runs are not in the storage). This is what
 
 from __future__ import annotations
 
-import os
 from collections.abc import Iterator
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import pandas as pd
+
+from vpopt.atomic import write_text_atomic
 
 if TYPE_CHECKING:  # Optuna is imported where a study is read, not by the table readers
     import optuna
@@ -120,11 +121,8 @@ def tables(study: optuna.Study) -> tuple[pd.DataFrame, pd.DataFrame]:
 
 
 def atomic_write_csv(frame: pd.DataFrame, path: Path) -> None:
-    """Write ``frame`` to ``path`` via a temporary file and ``os.replace``."""
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
-    frame.to_csv(tmp, index=False)
-    os.replace(tmp, path)
+    """Write ``frame`` to ``path`` with :func:`vpopt.atomic.write_text_atomic`."""
+    write_text_atomic(path, frame.to_csv(index=False))
 
 
 def write_tables(study: optuna.Study, report_dir: Path) -> tuple[Path, Path]:

@@ -12,8 +12,8 @@ permutation and percentile/BCa bootstrap stay selectable. Skewed samples, small-
 fallbacks and unverified sizes are stated in each result's ``warning``/``note``. Every
 resampling function takes ``rng`` (a ``numpy.random.Generator``, an int seed or
 ``None``) and never touches the global RNG. The accepted names and the defaults are
-``vpopt.stats.choices`` (``TESTS``, ``CORRECTIONS``, ``DEFAULT_TEST``, ...): the one list
-the search and report layers validate against.
+``vpopt.stats.choices`` (``TESTS``, ``CORRECTIONS``, ``DEFAULT_TEST``, ``StatsSpec``, ...):
+the one list the search, experiment and report layers validate against.
 """
 
 from __future__ import annotations
@@ -28,6 +28,7 @@ from vpopt.stats.choices import (
     MEAN_METHODS,
     PAIRED_TESTS,
     TESTS,
+    StatsSpec,
 )
 from vpopt.stats.curves import learning_curve_bands
 from vpopt.stats.effects import (
@@ -75,6 +76,7 @@ __all__ = [
     "VERIFIED_MIN_N",
     "Comparison",
     "Interval",
+    "StatsSpec",
     "adjust",
     "align_by_seed",
     "check_runs",

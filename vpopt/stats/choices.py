@@ -1,12 +1,19 @@
 """The names ``vpopt.stats`` accepts, and its defaults: the one list every layer reads.
 
-The search layer's ``[confirm] test``, the report's ``[stats]`` table (``StatsSpec``) and
-the ``vpopt report --test/--correction`` flags all validate against these tuples, so a
-method added here is selectable everywhere and a name outside them is refused everywhere.
+The search layer's ``[confirm] test``, the ``[stats]`` table of grid files and reports
+(:class:`StatsSpec`, defined here) and the ``vpopt report --test/--correction`` flags all
+validate against these tuples, so a method added here is selectable everywhere and a name
+outside them is refused everywhere.
 The defaults are the ones chosen by calibration (``docs/statistics.md``, issue 11).
 """
 
 from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from vpopt.config import doc
 
 #: Intervals of one viewpoint's mean score (``mean_interval``, ``summarize``).
 MEAN_METHODS = ("bootstrap-t", "t", "bca", "percentile")
@@ -24,3 +31,42 @@ DEFAULT_INTERVAL = "bootstrap-t"
 DEFAULT_TEST = "bootstrap-t"
 DEFAULT_PAIRED_TEST = "paired"
 DEFAULT_CORRECTION = "holm"
+
+
+def _require(ok: bool, message: str) -> None:
+    if not ok:
+        raise ValueError(message)
+
+
+@dataclass(frozen=True)
+class StatsSpec:
+    """How a report compares viewpoints (a grid file's ``[stats]`` table).
+
+    The report's intervals are ``vpopt.stats``' default (bootstrap-t), drawn from a
+    Generator seeded with ``seed`` (:meth:`rng`), so a rebuilt report shows the same
+    numbers.
+    """
+
+    test: str = doc(f"two-viewpoint test: {', '.join(TESTS)}", default=DEFAULT_TEST)
+    correction: str = doc(f"multiple-comparison correction: {', '.join(CORRECTIONS)}",
+                          default=DEFAULT_CORRECTION)
+    alpha: float = doc("significance level of the corrected tests", default=0.05)
+    confidence: float = doc("confidence level of the intervals", default=0.95)
+    power: float = doc("target power of the seeds-needed note", default=0.8)
+    seed: int = doc("seeds the report's resampling (bootstrap intervals and tests)",
+                    default=0)
+
+    def __post_init__(self) -> None:
+        _require(isinstance(self.seed, int) and not isinstance(self.seed, bool)
+                 and self.seed >= 0, f"stats.seed must be an integer >= 0, got {self.seed!r}")
+        _require(self.test in TESTS, f"stats.test must be one of {', '.join(TESTS)}, "
+                 f"got {self.test!r}")
+        _require(self.correction in CORRECTIONS, "stats.correction must be one of "
+                 f"{', '.join(CORRECTIONS)}, got {self.correction!r}")
+        for key in ("alpha", "confidence", "power"):
+            value = getattr(self, key)
+            _require(0 < value < 1, f"stats.{key} must be in (0, 1), got {value!r}")
+
+    def rng(self) -> np.random.Generator:
+        """A fresh ``numpy.random.Generator`` seeded with ``seed`` (one per stats call)."""
+        return np.random.default_rng(self.seed)
