@@ -179,8 +179,11 @@ def skew_warning(samples: dict[str, np.ndarray], what: str) -> str | None:
     skewed = {k: g for k, g in skewed.items() if abs(g) >= SKEW_WARNING}
     if not skewed:
         return None
-    names = ", ".join(f"{k} (skewness {g:+.1f})" for k, g in skewed.items())
-    return (f"skewed scores in {names}: a few runs lie far from the rest, and with this few "
+    if list(skewed) == ["scores"]:  # one sample: naming it "scores" would say nothing
+        where = f" (skewness {skewed['scores']:+.1f})"
+    else:
+        where = " in " + ", ".join(f"{k} (skewness {g:+.1f})" for k, g in skewed.items())
+    return (f"skewed scores{where}: a few runs lie far from the rest, and with this few "
             f"runs {what}")
 
 
