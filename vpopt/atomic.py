@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import os
 import tempfile
 from pathlib import Path
@@ -31,3 +32,9 @@ def write_bytes_atomic(path: str | os.PathLike[str], data: bytes) -> Path:
 def write_text_atomic(path: str | os.PathLike[str], text: str) -> Path:
     """:func:`write_bytes_atomic` of ``text`` encoded as UTF-8."""
     return write_bytes_atomic(path, text.encode("utf-8"))
+
+
+def write_json_atomic(path: str | os.PathLike[str], data: object) -> Path:
+    """``data`` as indented JSON (non-JSON values as ``str``), written atomically."""
+    return write_text_atomic(path, json.dumps(data, indent=2, sort_keys=False, default=str)
+                             + "\n")

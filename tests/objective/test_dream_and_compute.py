@@ -126,7 +126,7 @@ def test_a_collapsed_vae_is_retried_then_kept_as_image_blind(runs_dir, view, sce
 
 @pytest.mark.slow  # two real runs (~40 s on 2 cores)
 def test_scores_do_not_depend_on_n_jobs(tmp_path, scene):
-    from vpopt.search.runner import run_many
+    from vpopt.experiment.runner import run_many
 
     budget = get_budget("smoke", generations=2, eval_every=1, checkpoint_every=1)
     tasks = [(Viewpoint(0, 30), 1), (Viewpoint(45, 45), 2)]

@@ -2,12 +2,16 @@
 
 from __future__ import annotations
 
+import json
+
 import pytest
 from report_helpers import REPO, write_grid
 
 from vpopt.cli import main
+from vpopt.experiment.grid import _old_rows
+from vpopt.experiment.grid_config import from_dict, load_grid
+from vpopt.experiment.records import paper_label
 from vpopt.objective.budget import PRESETS
-from vpopt.report.grid_config import from_dict, load_grid, paper_label
 from vpopt.search.config import from_dict as study_from_dict
 
 
@@ -32,6 +36,18 @@ def test_seeds_are_the_study_seed_list():
     assert from_dict({"seeds": 6, "root_seed": 3}).seed_list()[:4] == grid.seed_list()
 
 
+def test_committed_grid_keeps_its_seeds_and_identity():
+    """The committed reproduction resumes: its seeds and viewpoints, its rows read back."""
+    report = REPO / "reports" / "table3-quick"
+    meta = json.loads((report / "grid.json").read_text())
+    cfg = load_grid(REPO / "studies" / "table3-quick.toml")
+    assert cfg.seed_list() == meta["seeds"]
+    identity = json.loads(json.dumps(cfg.identity()))
+    for key in ("objective", "grid", "scene", "seeds"):  # budgets gained fields since
+        assert identity[key] == meta["identity"][key], key
+    assert len(_old_rows(report / "runs.csv")) == 23  # kept by cache key on a re-run
+
+
 def test_flags_override_the_file(tmp_path):
     path = write_grid(tmp_path / "g.toml")
     cfg = load_grid(path, {"seeds": 2, "n_jobs": 3, "budget": "quick", "name": "other",
@@ -51,7 +67,7 @@ def test_flags_override_the_file(tmp_path):
     ({"grid": {"thetas": ["0"]}}, ["grid.thetas", "'0'"]),
     ({"grid": {"radius": -1}}, ["grid.radius", "-1"]),
     ({"grid": {"tilts": [30]}}, ["unknown", "'tilts'", "allowed", "phis"]),
-    ({"seed": 4}, ["unknown GridConfig key 'seed'", "seeds"]),
+    ({"seed": 4}, ["unknown grid key 'seed'", "seeds"]),
     ({"seeds": "4"}, ["GridConfig.seeds", "expected int", "'4'"]),
     ({"seeds": 0}, ["seeds", "[1, 1000]", "0"]),
     ({"n_jobs": 0}, ["n_jobs", "0"]),

@@ -10,9 +10,9 @@ import pytest
 from report_helpers import digest, write_grid
 
 from vpopt.cli import main
-from vpopt.report.grid import run_grid
-from vpopt.report.grid_config import load_grid
-from vpopt.search.tables import CURVE_COLUMNS, RUN_COLUMNS
+from vpopt.experiment.grid import run_grid
+from vpopt.experiment.grid_config import load_grid
+from vpopt.experiment.records import CURVE_COLUMNS, RUN_COLUMNS
 
 FLAKY = '''
 """Test objective: wrapped_peak that fails at tilt 45, or interrupts after N calls."""

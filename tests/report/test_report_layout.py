@@ -11,11 +11,11 @@ from report_helpers import REPO
 
 from vpopt import stats
 from vpopt.cli import main
+from vpopt.experiment.records import RUN_COLUMNS
+from vpopt.experiment.runner import machine_info
 from vpopt.report.analysis import _seeds, analyse
 from vpopt.report.data import load_report
 from vpopt.report.paper import PAPER_TABLE3
-from vpopt.search.runner import machine_info
-from vpopt.search.tables import RUN_COLUMNS
 from vpopt.stats import StatsSpec
 
 

@@ -18,8 +18,8 @@ import pytest
 from report_helpers import REPO, SMOKE_GRID, digest
 
 from vpopt import stats
-from vpopt.report.grid import run_grid
-from vpopt.report.grid_config import load_grid
+from vpopt.experiment.grid import run_grid
+from vpopt.experiment.grid_config import load_grid
 from vpopt.stats import StatsSpec
 
 # The real objective: ~75 s for the grid on 2 cores. `.ci/run` runs these (-m slow).

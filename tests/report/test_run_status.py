@@ -10,11 +10,12 @@ import pytest
 from report_helpers import write_grid
 
 from vpopt.cli import main
+from vpopt.experiment.grid import run_grid
+from vpopt.experiment.grid_config import load_grid
+from vpopt.experiment.records import RUN_COLUMNS
 from vpopt.report.analysis import analyse
 from vpopt.report.data import load_report
-from vpopt.report.grid import run_grid
-from vpopt.report.grid_config import load_grid
-from vpopt.search.tables import RUN_COLUMNS, tables
+from vpopt.search.tables import tables
 
 COLLAPSING = '''
 """Test objective: wrapped_peak whose runs at pan 0, tilt 45 report a collapsed VAE."""

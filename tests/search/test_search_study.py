@@ -10,11 +10,11 @@ import pytest
 from search_helpers import calls, snapshot, sqlite_url, write_study
 
 from vpopt import stats
+from vpopt.experiment.records import RUN_COLUMNS
 from vpopt.search import trials as trials_module
 from vpopt.search.config import load_study
 from vpopt.search.storage import open_storage
 from vpopt.search.study import run_study
-from vpopt.search.tables import RUN_COLUMNS
 from vpopt.search.trials import StudyError
 
 

@@ -1,9 +1,7 @@
-"""The paper's fixed grid (``vpopt grid``) and the reports of grids and studies (``vpopt report``).
+"""The reports of grids and studies (``vpopt report``): it reads what they wrote.
 
-Modules:
+The grid itself (``vpopt grid``) is :mod:`vpopt.experiment`. Modules:
 
-- :mod:`~vpopt.report.grid_config`: the grid file (``GridConfig``, ``load_grid``).
-- :mod:`~vpopt.report.grid`: ``run_grid(config) -> GridResult`` (parallel, cached runs).
 - :mod:`~vpopt.report.data`: ``load_report(directory) -> ReportData``.
 - :mod:`~vpopt.report.analysis`: ``analyse(data) -> Analysis``, every number of a report.
 - :mod:`~vpopt.report.paper`: the paper's Table III and its claims (``agreement``).
@@ -21,8 +19,7 @@ import importlib
 from typing import Any
 
 _EXPORTS = {
-    "GridConfig": "grid_config", "load_grid": "grid_config", "run_grid": "grid",
-    "GridResult": "grid", "load_report": "data", "ReportData": "data", "analyse": "analysis",
+    "load_report": "data", "ReportData": "data", "analyse": "analysis",
     "Analysis": "analysis", "build_report": "build", "agreement": "paper",
     "PAPER_TABLE3": "paper",
 }

@@ -120,7 +120,7 @@ def viewpoint_table(runs: pd.DataFrame, spec: StatsSpec) -> pd.DataFrame:
     table["normalised_estimate"] = [v[0] for v in norm]
     table["normalised_low"] = [v[1] for v in norm]
     table["normalised_high"] = [v[2] for v in norm]
-    from vpopt.report.grid_config import paper_label
+    from vpopt.experiment.records import paper_label
 
     table["label"] = [paper_label(t, p) for t, p in zip(table["theta"], table["phi"],
                                                           strict=True)]

@@ -17,9 +17,9 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
+from vpopt.experiment.records import with_status
 from vpopt.report import provenance
 from vpopt.report.provenance import Provenance
-from vpopt.search.tables import with_status
 from vpopt.stats import viewpoint_key
 
 REQUIRED = ("theta", "phi", "seed", "score")
@@ -136,7 +136,7 @@ def analysis_runs(runs: pd.DataFrame) -> tuple[pd.DataFrame, list[str]]:
         df = df.merge(keep[["key", "radius"]], on=["key", "radius"], how="inner")
     if "candidate" not in df.columns:
         df["candidate"] = ""
-    from vpopt.report.grid_config import paper_label
+    from vpopt.experiment.records import paper_label
 
     df["label"] = [paper_label(t, p) for t, p in zip(df["theta"], df["phi"], strict=True)]
     return df.reset_index(drop=True), notes

@@ -24,11 +24,15 @@ from typing import Any
 
 import pandas as pd
 
-#: (theta, phi) -> the paper's Table III value (top-25% mean reward, its own scale).
+from vpopt.experiment.records import paper_label
+from vpopt.scene.viewpoint import PAPER_GRID
+
+#: Table I letter -> the paper's Table III value (top-25% mean reward, its own scale).
+PAPER_SCORES: dict[str, float] = {"a": -3.52, "b": -3.77, "c": -3.06,
+                                  "d": -3.89, "e": -4.11, "f": -3.83}
+#: (theta, phi) -> that value; the positions are ``vpopt.scene.viewpoint.PAPER_GRID``'s.
 PAPER_TABLE3: dict[tuple[float, float], float] = {
-    (0.0, 30.0): -3.52, (45.0, 30.0): -3.77, (90.0, 30.0): -3.06,
-    (0.0, 45.0): -3.89, (45.0, 45.0): -4.11, (90.0, 45.0): -3.83,
-}
+    (theta, phi): PAPER_SCORES[label] for label, theta, phi in PAPER_GRID}
 PAPER_BEST = (90.0, 30.0)
 SCALE_NOTE = ("The paper's rewards are on its own scale; ours are metres of end-effector "
               "distance summed over 50 frames at our budget, so compare directions, ranks "
@@ -38,7 +42,8 @@ CLAIM_COLUMNS = ["claim", "scope", "paper", "ours", "agrees", "significant", "p_
 
 
 def paper_value(theta: float, phi: float) -> float | None:
-    return PAPER_TABLE3.get((float(theta) % 360.0, float(phi)))
+    """The paper's Table III value of a viewpoint, ``None`` off its grid."""
+    return PAPER_SCORES.get(paper_label(theta, phi))
 
 
 def _cell(cells: pd.DataFrame, theta: float, phi: float) -> dict[str, Any] | None:

@@ -26,14 +26,24 @@ accepts are ``vpopt.stats.TESTS``.
 from __future__ import annotations
 
 import dataclasses
-import re
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from vpopt.config import doc, read_toml, replace_checked
+from vpopt.config import doc
+from vpopt.experiment.files import (
+    apply_overrides as merge_flags,
+)
+from vpopt.experiment.files import (
+    build_config,
+    build_section,
+    check_common,
+    load_config,
+    require,
+    seed_list,
+)
 from vpopt.objective.budget import Budget, budget_from_table, get_budget
 from vpopt.scene.config import SceneConfig
 from vpopt.scene.viewpoint import PAPER_GRID
@@ -42,14 +52,6 @@ from vpopt.stats.choices import DEFAULT_PAIRED_TEST, TESTS
 
 SAMPLER_NAMES = ("sphere-gp", "tpe", "gp", "qmc", "random", "grid")
 BASELINES = ("best-grid", "none") + tuple(label for label, _, _ in PAPER_GRID)
-_NAME = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.-]*$")
-_OBJECTIVE = re.compile(r"^[A-Za-z_][\w.]*:[A-Za-z_]\w*$")
-
-
-def _require(ok: bool, message: str) -> None:
-    if not ok:
-        raise ValueError(message)
-
 
 @dataclass(frozen=True)
 class SamplerConfig:
@@ -72,18 +74,18 @@ class SamplerConfig:
         "smallest feature it looks for", default=15.0)
 
     def __post_init__(self) -> None:
-        _require(self.name in SAMPLER_NAMES, f"sampler.name: unknown sampler {self.name!r}; "
+        require(self.name in SAMPLER_NAMES, f"sampler.name: unknown sampler {self.name!r}; "
                                              f"allowed: {', '.join(SAMPLER_NAMES)}")
-        _require(self.n_startup_trials >= 0,
+        require(self.n_startup_trials >= 0,
                  f"sampler.n_startup_trials must be >= 0, got {self.n_startup_trials!r}")
-        _require(16 <= self.n_candidates <= 65536,
+        require(16 <= self.n_candidates <= 65536,
                  f"sampler.n_candidates must be in [16, 65536], got {self.n_candidates!r}")
-        _require(self.acquisition in ("ucb", "ei"),
+        require(self.acquisition in ("ucb", "ei"),
                  f"sampler.acquisition must be 'ucb' or 'ei', got {self.acquisition!r}")
-        _require(self.ucb_beta >= 0, f"sampler.ucb_beta must be >= 0, got {self.ucb_beta!r}")
-        _require(self.explore_every >= 0,
+        require(self.ucb_beta >= 0, f"sampler.ucb_beta must be >= 0, got {self.ucb_beta!r}")
+        require(self.explore_every >= 0,
                  f"sampler.explore_every must be >= 0, got {self.explore_every!r}")
-        _require(2.0 <= self.explore_lengthscale <= 90.0,
+        require(2.0 <= self.explore_lengthscale <= 90.0,
                  "sampler.explore_lengthscale must be in [2, 90] degrees, got "
                  f"{self.explore_lengthscale!r}")
 
@@ -100,12 +102,12 @@ class StorageConfig:
         default=180)
 
     def __post_init__(self) -> None:
-        _require(self.url == "" or "://" in self.url,
+        require(self.url == "" or "://" in self.url,
                  f"storage.url must be an SQLAlchemy URL like sqlite:///path.db or "
                  f"postgresql://user@host/db, got {self.url!r}")
-        _require(self.heartbeat_interval >= 1,
+        require(self.heartbeat_interval >= 1,
                  f"storage.heartbeat_interval must be >= 1 second, got {self.heartbeat_interval!r}")
-        _require(self.grace_period > self.heartbeat_interval,
+        require(self.grace_period > self.heartbeat_interval,
                  f"storage.grace_period must exceed heartbeat_interval "
                  f"({self.heartbeat_interval}), got {self.grace_period!r}")
 
@@ -129,17 +131,17 @@ class ConfirmConfig:
     confidence: float = doc("confidence level of the reported intervals", default=0.95)
 
     def __post_init__(self) -> None:
-        _require(0 <= self.n_candidates <= 20,
+        require(0 <= self.n_candidates <= 20,
                  f"confirm.n_candidates must be in [0, 20], got {self.n_candidates!r}")
-        _require(self.seeds >= 2, f"confirm.seeds must be >= 2, got {self.seeds!r}")
-        _require(0 <= self.min_separation <= 90,
+        require(self.seeds >= 2, f"confirm.seeds must be >= 2, got {self.seeds!r}")
+        require(0 <= self.min_separation <= 90,
                  f"confirm.min_separation must be in [0, 90] degrees, got {self.min_separation!r}")
-        _require(self.baseline in BASELINES,
+        require(self.baseline in BASELINES,
                  f"confirm.baseline must be one of {', '.join(BASELINES)}, got {self.baseline!r}")
-        _require(self.test in TESTS,
+        require(self.test in TESTS,
                  f"confirm.test must be one of {', '.join(TESTS)}, got {self.test!r}")
-        _require(0 < self.alpha < 1, f"confirm.alpha must be in (0, 1), got {self.alpha!r}")
-        _require(0 < self.confidence < 1,
+        require(0 < self.alpha < 1, f"confirm.alpha must be in (0, 1), got {self.alpha!r}")
+        require(0 < self.confidence < 1,
                  f"confirm.confidence must be in (0, 1), got {self.confidence!r}")
 
 
@@ -174,20 +176,14 @@ class StudyConfig:
     source_path: str = doc("the study file's path (provenance)", default="")
 
     def __post_init__(self) -> None:
-        _require(bool(_NAME.match(self.name)),
-                 f"name must be letters, digits, '_', '.', '-' (a folder name), got {self.name!r}")
-        _require(bool(_OBJECTIVE.match(self.objective)),
-                 f"objective must be 'package.module:function', got {self.objective!r}")
-        _require(self.n_trials >= 1, f"n_trials must be an integer >= 1, got {self.n_trials!r}")
-        _require(1 <= self.seeds_per_trial <= 1000,
+        check_common(self)
+        require(self.n_trials >= 1, f"n_trials must be an integer >= 1, got {self.n_trials!r}")
+        require(1 <= self.seeds_per_trial <= 1000,
                  f"seeds_per_trial must be in [1, 1000], got {self.seeds_per_trial!r}")
-        _require(self.n_jobs >= 1 or self.n_jobs == -1,
-                 f"n_jobs must be >= 1 or -1 (all cores), got {self.n_jobs!r}")
-        _require(self.root_seed >= 0, f"root_seed must be >= 0, got {self.root_seed!r}")
-        _require(self.max_consecutive_failures >= 1,
+        require(self.max_consecutive_failures >= 1,
                  f"max_consecutive_failures must be >= 1, got {self.max_consecutive_failures!r}")
         n_grid = len(PAPER_GRID)
-        _require(self.sampler.name != "grid" or self.n_trials <= n_grid,
+        require(self.sampler.name != "grid" or self.n_trials <= n_grid,
                  f"n_trials must be <= {n_grid} with sampler 'grid' (the paper's {n_grid} "
                  f"viewpoints), got {self.n_trials!r}")
 
@@ -200,14 +196,10 @@ class StudyConfig:
         return self.storage.url or f"sqlite:///{self.report_dir / 'study.db'}"
 
     def seed_list(self) -> list[int]:
-        """The run seeds shared by every viewpoint (paired comparisons), from ``root_seed``.
-
-        ``SeedSequence.generate_state`` is prefix-stable, so asking for more confirm seeds
-        later extends the list without changing the seeds already used.
-        """
-        n = max(self.seeds_per_trial, self.confirm.seeds)
-        state = np.random.SeedSequence([self.root_seed, 0]).generate_state(n)
-        return [int(s) for s in state]
+        """The run seeds shared by every viewpoint (paired comparisons), from ``root_seed``
+        (:func:`vpopt.experiment.runner.seed_list`: prefix-stable, so asking for more
+        confirm seeds later extends the list without changing the seeds already used)."""
+        return seed_list(self.root_seed, max(self.seeds_per_trial, self.confirm.seeds))
 
     def sampler_seed(self) -> int:
         return int(np.random.SeedSequence([self.root_seed, 1]).generate_state(1)[0])
@@ -228,50 +220,29 @@ class StudyConfig:
         return d
 
 
-_TABLES = ("search", "sampler", "budget", "scene", "storage", "confirm")
 #: ``sampler = "tpe"`` is short for ``[sampler] name = "tpe"``, and so on.
 _SHORTHAND = {"sampler": "name", "storage": "url", "budget": "preset"}
+_RADIUS = "[search] (radius = 1.6 or radius = [1.2, 2.0])"
 
 
-def _table(data: dict[str, Any], key: str, shorthand: str | None = None) -> dict[str, Any]:
-    value = data.pop(key, {})
-    if shorthand is not None and isinstance(value, str):
-        return {shorthand: value}
-    _require(isinstance(value, dict), f"[{key}] must be a table, got {value!r}")
-    return dict(value)
+def _section(cls: type, name: str) -> Any:
+    return lambda values: build_section(cls, name, values, _RADIUS)
 
 
-def _build(cls: type, section: str, values: dict[str, Any]) -> Any:
-    if cls is SceneConfig and "radius" in values:
-        raise ValueError("[scene] has no key 'radius': the radius is part of the viewpoint, "
-                         "put it in [search] (radius = 1.6 or radius = [1.2, 2.0])")
-    try:
-        return replace_checked(cls(), values)
-    except ValueError as exc:
-        text = str(exc)
-        raise ValueError(text if text.startswith(f"{section}.") else f"[{section}] {text}"
-                         ) from None
+_SECTIONS = {
+    "search": _section(SearchSpace, "search"),
+    "sampler": _section(SamplerConfig, "sampler"),
+    "budget": lambda values: budget_from_table(values, "quick"),
+    "scene": _section(SceneConfig, "scene"),
+    "storage": _section(StorageConfig, "storage"),
+    "confirm": _section(ConfirmConfig, "confirm"),
+}
 
 
 def from_dict(data: dict[str, Any], *, default_name: str = "study") -> StudyConfig:
     """A validated :class:`StudyConfig` from a parsed study file (``dict`` as from TOML)."""
-    data = dict(data)
-    tables = {key: _table(data, key, _SHORTHAND.get(key)) for key in _TABLES}
-    data.setdefault("name", default_name)
-    allowed = sorted({f.name for f in dataclasses.fields(StudyConfig)}
-                     - {"source_text", "source_path"})
-    for key in data:
-        _require(key in allowed, f"unknown study key {key!r}; allowed: {', '.join(allowed)}")
-    nested = {
-        "search": _build(SearchSpace, "search", tables["search"]),
-        "sampler": _build(SamplerConfig, "sampler", tables["sampler"]),
-        "budget": budget_from_table(tables["budget"], "quick"),
-        "scene": _build(SceneConfig, "scene", tables["scene"]),
-        "storage": _build(StorageConfig, "storage", tables["storage"]),
-        "confirm": _build(ConfirmConfig, "confirm", tables["confirm"]),
-    }
-    base = replace_checked(StudyConfig(), data)
-    return dataclasses.replace(base, **nested)
+    return build_config(StudyConfig, data, kind="study", default_name=default_name,
+                        sections=_SECTIONS, shorthand=_SHORTHAND)
 
 
 def apply_overrides(data: dict[str, Any], overrides: dict[str, Any]) -> dict[str, Any]:
@@ -281,36 +252,13 @@ def apply_overrides(data: dict[str, Any], overrides: dict[str, Any]) -> dict[str
     ``budget`` (a preset name: replaces the whole ``[budget]`` table), ``confirm``
     (confirm.n_candidates), ``sampler`` (sampler.name), ``name``.
     """
-    data = {k: (dict(v) if isinstance(v, dict) else v) for k, v in data.items()}
-    table_keys = {"storage": ("storage", "url"), "confirm": ("confirm", "n_candidates"),
-                  "sampler": ("sampler", "name")}
-    renames = {"seeds": "seeds_per_trial"}
-    for key, value in overrides.items():
-        if value is None:
-            continue
-        if key == "budget":
-            data["budget"] = {"preset": value}
-        elif key in table_keys:
-            table, sub = table_keys[key]
-            current = data.get(table, {})
-            if isinstance(current, str) and table in _SHORTHAND:
-                current = {_SHORTHAND[table]: current}
-            if isinstance(current, dict):  # anything else is reported by from_dict
-                data[table] = {**current, sub: value}
-        else:
-            data[renames.get(key, key)] = value
-    return data
+    return merge_flags(data, overrides, renames={"seeds": "seeds_per_trial"},
+                       shorthand=_SHORTHAND,
+                       table_keys={"storage": ("storage", "url"),
+                                   "confirm": ("confirm", "n_candidates"),
+                                   "sampler": ("sampler", "name")})
 
 
 def load_study(path: str | Path, overrides: dict[str, Any] | None = None) -> StudyConfig:
     """Read, merge flags into, and validate a study file; ``ValueError`` names the problem."""
-    path = Path(path)
-    text, data = read_toml(path, "study")
-    given = {k: v for k, v in (overrides or {}).items() if v is not None}
-    data = apply_overrides(data, given)
-    try:
-        config = from_dict(data, default_name=path.stem)
-    except ValueError as exc:
-        where = f"study file {str(path)!r}" + (" with command-line flags" if given else "")
-        raise ValueError(f"{where}: {exc}") from None
-    return dataclasses.replace(config, source_text=text, source_path=str(path))
+    return load_config(path, "study", overrides, apply_overrides, from_dict)

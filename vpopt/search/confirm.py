@@ -22,10 +22,8 @@
 from __future__ import annotations
 
 import datetime as dt
-import json
 import os
 import sys
-from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -33,20 +31,16 @@ import optuna
 from optuna.trial import TrialState
 
 from vpopt import stats
-from vpopt.atomic import write_text_atomic
+from vpopt.atomic import write_json_atomic
+from vpopt.experiment.runner import machine_info, run_many
 from vpopt.objective.result import package_versions
 from vpopt.scene.viewpoint import Viewpoint
 from vpopt.search.config import StudyConfig
 from vpopt.search.decide import as_good_as_best, decide, statement
 from vpopt.search.gp import Candidate, SphereGP, recommend
-from vpopt.search.runner import machine_info, run_many
 from vpopt.search.space import PAN, RADIUS, TILT
 from vpopt.search.storage import worker_info
 from vpopt.search.tables import confirm_key, iter_runs
-
-
-def _vp_key(vp: dict[str, float]) -> str:
-    return f"{vp['theta']:.6f}:{vp['phi']:.6f}:{vp['radius']:.6f}"
 
 
 def _complete(study: optuna.Study, config: StudyConfig) -> tuple[np.ndarray, np.ndarray, list]:
@@ -79,11 +73,11 @@ def _baseline(config: StudyConfig, points: np.ndarray, values: np.ndarray
     return paper[i][0], paper[i][1], float(mean[i])
 
 
-def _known_runs(study: optuna.Study) -> dict[tuple[str, int], dict[str, Any]]:
-    known: dict[tuple[str, int], dict[str, Any]] = {}
+def _known_runs(study: optuna.Study) -> dict[tuple[Viewpoint, int], dict[str, Any]]:
+    known: dict[tuple[Viewpoint, int], dict[str, Any]] = {}
     for item in iter_runs(study):
         rec = item["record"]
-        known.setdefault((_vp_key(rec["viewpoint"]), int(rec["seed"])), rec)
+        known.setdefault((Viewpoint(**rec["viewpoint"]), int(rec["seed"])), rec)
     return known
 
 
@@ -92,7 +86,7 @@ def confirm_runs(study: optuna.Study, config: StudyConfig, targets: list[tuple[s
     """Scores of each ``(label, viewpoint)`` on ``seeds``, running only what is missing."""
     known = _known_runs(study)
     todo = [(label, vp, s) for label, vp in targets for s in seeds
-            if (_vp_key(vp.to_dict()), s) not in known]
+            if (vp, s) not in known]
     batch = max(1, config.n_jobs if config.n_jobs > 0 else os.cpu_count() or 1)
     for start in range(0, len(todo), batch):
         chunk = todo[start:start + batch]
@@ -100,10 +94,10 @@ def confirm_runs(study: optuna.Study, config: StudyConfig, targets: list[tuple[s
                            config.runs_dir, config.scene, config.n_jobs)
         now = dt.datetime.now(dt.UTC).isoformat()
         for (label, vp, s), rec in zip(chunk, records, strict=True):
-            study.set_user_attr(confirm_key(vp.to_dict(), s), {
+            study.set_user_attr(confirm_key(vp, s), {
                 "candidate": label, "record": rec, "worker": worker_info(), "datetime": now})
-            known[(_vp_key(vp.to_dict()), s)] = rec
-    return {label: [float(known[(_vp_key(vp.to_dict()), s)]["score"]) for s in seeds]
+            known[(vp, s)] = rec
+    return {label: [float(known[(vp, s)]["score"]) for s in seeds]
             for label, vp in targets}
 
 
@@ -190,7 +184,7 @@ def finalize(study: optuna.Study, config: StudyConfig, storage_url: str,
                             "viewpoint": best.user_attrs.get("viewpoint"),
                             "note": "the luckiest trial, for reference; not the answer"}
     report["provenance"] = provenance(config, study, storage_url)
-    write_json(config.report_dir / "best.json", report)
+    write_json_atomic(config.report_dir / "best.json", report)
     return report
 
 
@@ -202,9 +196,8 @@ def _confirm(study: optuna.Study, config: StudyConfig, seeds: list[int],
         targets.append((f"paper-{base[0]}", base[1]))
     scores = confirm_runs(study, config, targets, seeds)
     base_scores = scores[f"paper-{base[0]}"] if base is not None else None
-    base_key = _vp_key(base[1].to_dict()) if base is not None else None
     for (label, c), entry in zip(labelled, described, strict=True):
-        same = _vp_key(_vp(c).to_dict()) == base_key
+        same = base is not None and _vp(c) == base[1]
         names = (label, f"paper-{base[0]}" if base is not None else "")
         entry["confirm"] = _statistics(config, scores[label], base_scores, names, seeds, same)
     if base is not None:
@@ -222,9 +215,9 @@ def _where(vp: dict[str, float]) -> str:
 def _decide(config: StudyConfig, report: dict[str, Any], seeds: list[int]) -> None:
     """Fill ``recommendation`` and ``as_good_as_best`` from the confirm runs."""
     cfg, base = config.confirm, report["baseline"]
-    base_key = _vp_key(base["viewpoint"]) if base is not None else None
+    base_vp = Viewpoint(**base["viewpoint"]) if base is not None else None
     entries = {c["label"]: c for c in report["candidates"]  # not the baseline itself
-               if _vp_key(c["viewpoint"]) != base_key}
+               if Viewpoint(**c["viewpoint"]) != base_vp}
     if base is not None:
         entries[base["label"]] = base
     scores = {k: e["confirm"]["scores"] for k, e in entries.items()}
@@ -253,6 +246,4 @@ def _decide(config: StudyConfig, report: dict[str, Any], seeds: list[int]) -> No
     report["as_good_as_best"] = mcb
 
 
-def write_json(path: Path, data: dict[str, Any]) -> None:
-    """Write ``data`` as indented JSON with :func:`vpopt.atomic.write_text_atomic`."""
-    write_text_atomic(path, json.dumps(data, indent=2, sort_keys=False, default=str) + "\n")
+

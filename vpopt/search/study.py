@@ -27,10 +27,10 @@ from typing import Any
 import optuna
 from optuna.trial import TrialState
 
+from vpopt.experiment.runner import resolve_objective
 from vpopt.search.config import StudyConfig
 from vpopt.search.confirm import finalize
 from vpopt.search.factory import make_sampler
-from vpopt.search.runner import resolve_objective
 from vpopt.search.storage import StorageHandle, open_storage, recover_dead_trials
 from vpopt.search.tables import SEEDS_ATTR, write_tables
 from vpopt.search.trials import TrialLoop

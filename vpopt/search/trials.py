@@ -23,16 +23,15 @@ from __future__ import annotations
 
 import logging
 import sys
-from typing import Any
 
 import numpy as np
 import optuna
 from optuna.trial import FrozenTrial, TrialState
 from tqdm import tqdm
 
+from vpopt.experiment.runner import run_many
 from vpopt.scene.viewpoint import Viewpoint
 from vpopt.search.config import StudyConfig
-from vpopt.search.runner import run_many
 from vpopt.search.space import PAN, RADIUS, TILT
 from vpopt.search.storage import fail_stale, retry_trial, worker_info
 
@@ -179,9 +178,3 @@ class TrialLoop:
         trial.set_user_attr("score_sd", float(scores.std(ddof=1)) if len(scores) > 1 else 0.0)
         trial.set_user_attr("runs", records)
         return float(scores.mean())
-
-
-def describe_trial(trial: FrozenTrial) -> dict[str, Any]:
-    """A short dict of a trial for logs and tests."""
-    return {"number": trial.number, "state": trial.state.name, "params": dict(trial.params),
-            "value": trial.value, "worker": trial.user_attrs.get("worker")}

@@ -1,7 +1,7 @@
 """``vpopt grid GRID.toml [flags]``: run a fixed grid of viewpoints, then report on it.
 
-This module maps flags onto :class:`~vpopt.report.grid_config.GridConfig`; the work is
-:func:`vpopt.report.grid.run_grid` and then :func:`vpopt.report.build.build_report`.
+This module maps flags onto :class:`~vpopt.experiment.grid_config.GridConfig`; the work is
+:func:`vpopt.experiment.grid.run_grid` and then :func:`vpopt.report.build.build_report`.
 Importing it is cheap (no torch, no Optuna), so ``--help`` and bad grid files answer at
 once.
 """
@@ -12,8 +12,8 @@ import argparse
 import sys
 from typing import Any
 
+from vpopt.experiment.grid_config import load_grid
 from vpopt.objective.budget import PRESETS
-from vpopt.report.grid_config import load_grid
 
 EPILOG = """\
 Runs every (viewpoint, seed) pair of the grid in --n-jobs processes. Every run is cached
@@ -57,7 +57,7 @@ def run(args: argparse.Namespace) -> int:
     from vpopt.report.build import parse_formats
 
     formats = parse_formats(args.format)  # a bad --format fails before the runs
-    from vpopt.report.grid import run_grid  # heavy imports only once the file is valid
+    from vpopt.experiment.grid import run_grid  # heavy imports only once the file is valid
 
     result = run_grid(config, progress=not args.no_progress)
     print(f"grid {result.name}: {result.n_runs - len(result.failures)}/{result.n_runs} runs "

@@ -24,33 +24,33 @@ from __future__ import annotations
 
 import dataclasses
 import math
-import re
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from vpopt.config import doc, read_toml, replace_checked
+from vpopt.config import doc
+from vpopt.experiment.files import apply_overrides as merge_flags
+from vpopt.experiment.files import (
+    build_config,
+    build_section,
+    check_common,
+    load_config,
+    require,
+    seed_list,
+)
 from vpopt.objective.budget import Budget, budget_from_table, get_budget
 from vpopt.scene.config import SceneConfig
-from vpopt.scene.viewpoint import DEFAULT_RADIUS, PAPER_GRID, Viewpoint
+from vpopt.scene.viewpoint import DEFAULT_RADIUS, Viewpoint
 from vpopt.stats.choices import StatsSpec
-
-_NAME = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.-]*$")
-_OBJECTIVE = re.compile(r"^[A-Za-z_][\w.]*:[A-Za-z_]\w*$")
-
-
-def _require(ok: bool, message: str) -> None:
-    if not ok:
-        raise ValueError(message)
 
 
 def _angles(key: str, values: Any) -> tuple[float, ...]:
     """``values`` as a tuple of finite numbers, else ``ValueError`` naming ``grid.<key>``."""
-    _require(isinstance(values, list | tuple),
+    require(isinstance(values, list | tuple),
              f"grid.{key} must be a list of angles in degrees, got {values!r}")
-    _require(len(values) > 0, f"grid.{key} is empty: the grid needs at least one angle")
+    require(len(values) > 0, f"grid.{key} is empty: the grid needs at least one angle")
     for v in values:
-        _require(isinstance(v, int | float) and not isinstance(v, bool)
+        require(isinstance(v, int | float) and not isinstance(v, bool)
                  and math.isfinite(v), f"grid.{key} must hold finite numbers, got {v!r}")
     return tuple(float(v) for v in values)
 
@@ -68,13 +68,13 @@ class GridSpec:
     def __post_init__(self) -> None:
         thetas, phis = _angles("thetas", self.thetas), _angles("phis", self.phis)
         for p in phis:
-            _require(0.0 < p <= 90.0, f"grid.phis: tilt {p:g} is outside (0, 90] degrees; "
+            require(0.0 < p <= 90.0, f"grid.phis: tilt {p:g} is outside (0, 90] degrees; "
                      "allowed: 0 < phi <= 90 (90 looks straight down)")
         pans = [Viewpoint(t, 45.0).theta for t in thetas]
-        _require(len(set(pans)) == len(pans),
+        require(len(set(pans)) == len(pans),
                  f"grid.thetas repeats a pan (modulo 360): {list(thetas)}")
-        _require(len(set(phis)) == len(phis), f"grid.phis repeats a tilt: {list(phis)}")
-        _require(isinstance(self.radius, int | float) and not isinstance(self.radius, bool)
+        require(len(set(phis)) == len(phis), f"grid.phis repeats a tilt: {list(phis)}")
+        require(isinstance(self.radius, int | float) and not isinstance(self.radius, bool)
                  and math.isfinite(self.radius) and self.radius > 0,
                  f"grid.radius must be a number > 0 metres, got {self.radius!r}")
         object.__setattr__(self, "thetas", thetas)
@@ -109,30 +109,17 @@ class GridConfig:
     source_path: str = doc("the grid file's path (provenance)", default="")
 
     def __post_init__(self) -> None:
-        _require(bool(_NAME.match(self.name)),
-                 f"name must be letters, digits, '_', '.', '-' (a folder name), got {self.name!r}")
-        _require(bool(_OBJECTIVE.match(self.objective)),
-                 f"objective must be 'package.module:function', got {self.objective!r}")
-        _require(1 <= self.seeds <= 1000, f"seeds must be in [1, 1000], got {self.seeds!r}")
-        _require(self.root_seed >= 0, f"root_seed must be >= 0, got {self.root_seed!r}")
-        _require(self.n_jobs >= 1 or self.n_jobs == -1,
-                 f"n_jobs must be >= 1 or -1 (all cores), got {self.n_jobs!r}")
+        check_common(self)
+        require(1 <= self.seeds <= 1000, f"seeds must be in [1, 1000], got {self.seeds!r}")
 
     @property
     def report_dir(self) -> Path:
         return Path(self.reports_dir) / self.name
 
     def seed_list(self) -> list[int]:
-        """The run seeds: the first ``seeds`` of a study's list for the same ``root_seed``.
-
-        Derived by the search layer's own ``StudyConfig.seed_list`` (prefix-stable), so
-        grid and study runs with one root seed share seeds and can be paired.
-        """
-        from vpopt.search.config import ConfirmConfig, StudyConfig
-
-        study = StudyConfig(root_seed=self.root_seed, seeds_per_trial=self.seeds,
-                            confirm=ConfirmConfig(seeds=max(2, self.seeds)))
-        return study.seed_list()[:self.seeds]
+        """The run seeds: :func:`vpopt.experiment.runner.seed_list`, as a study's, so grid
+        and study runs with one root seed share seeds and can be paired."""
+        return seed_list(self.root_seed, self.seeds)
 
     def jobs(self) -> list[tuple[Viewpoint, int]]:
         """Every ``(viewpoint, seed)`` run of the grid, viewpoint-major."""
@@ -154,46 +141,19 @@ class GridConfig:
         return d
 
 
-def paper_label(theta: float, phi: float) -> str:
-    """The Table I letter (a..f) of a viewpoint, or ``""`` if it is not one of the six."""
-    for label, t, p in PAPER_GRID:
-        if abs(Viewpoint(theta, phi).theta - t) < 1e-6 and abs(phi - p) < 1e-6:
-            return label
-    return ""
-
-
-_TABLES = ("grid", "budget", "scene", "stats")
-
-
-def _section(cls: type, name: str, values: dict[str, Any]) -> Any:
-    if cls is SceneConfig and "radius" in values:
-        raise ValueError("[scene] has no key 'radius': the radius is part of the viewpoint, "
-                         "put it in [grid] (radius = 1.8)")
-    try:
-        return replace_checked(cls(), values)
-    except ValueError as exc:
-        raise ValueError(f"[{name}] {exc}") from None
+_RADIUS = "[grid] (radius = 1.8)"
+_SECTIONS = {
+    "grid": lambda values: build_section(GridSpec, "grid", values, _RADIUS),
+    "budget": lambda values: budget_from_table(values, "paper"),
+    "scene": lambda values: build_section(SceneConfig, "scene", values, _RADIUS),
+    "stats": lambda values: build_section(StatsSpec, "stats", values, _RADIUS),
+}
 
 
 def from_dict(data: dict[str, Any], *, default_name: str = "table3") -> GridConfig:
     """A validated :class:`GridConfig` from a parsed grid file (``dict`` as from TOML)."""
-    data = dict(data)
-    tables: dict[str, dict[str, Any]] = {}
-    for key in _TABLES:
-        value = data.pop(key, {})
-        if key == "budget" and isinstance(value, str):
-            value = {"preset": value}
-        _require(isinstance(value, dict), f"[{key}] must be a table, got {value!r}")
-        tables[key] = dict(value)
-    for key in ("source_text", "source_path"):
-        _require(key not in data, f"unknown GridConfig key {key!r} (set by the loader)")
-    data.setdefault("name", default_name)
-    nested = {"grid": _section(GridSpec, "grid", tables["grid"]),
-              "budget": budget_from_table(tables["budget"], "paper"),
-              "scene": _section(SceneConfig, "scene", tables["scene"]),
-              "stats": _section(StatsSpec, "stats", tables["stats"])}
-    base = replace_checked(GridConfig(), data)
-    return dataclasses.replace(base, **nested)
+    return build_config(GridConfig, data, kind="grid", default_name=default_name,
+                        sections=_SECTIONS, shorthand={"budget": "preset"})
 
 
 def apply_overrides(data: dict[str, Any], overrides: dict[str, Any]) -> dict[str, Any]:
@@ -202,21 +162,9 @@ def apply_overrides(data: dict[str, Any], overrides: dict[str, Any]) -> dict[str
     Keys: ``seeds``, ``n_jobs``, ``runs_dir``, ``reports_dir``, ``name`` (top-level keys)
     and ``budget`` (a preset name: replaces the whole ``[budget]`` table).
     """
-    data = dict(data)
-    for key, value in overrides.items():
-        if value is None:
-            continue
-        data[key] = {"preset": value} if key == "budget" else value
-    return data
+    return merge_flags(data, overrides)
 
 
 def load_grid(path: str | Path, overrides: dict[str, Any] | None = None) -> GridConfig:
     """Read, merge flags into, and validate a grid file; ``ValueError`` names the problem."""
-    path = Path(path)
-    text, data = read_toml(path, "grid")
-    data = apply_overrides(data, overrides or {})
-    try:
-        config = from_dict(data, default_name=path.stem)
-    except ValueError as exc:
-        raise ValueError(f"grid file {str(path)!r}: {exc}") from None
-    return dataclasses.replace(config, source_text=text, source_path=str(path))
+    return load_config(path, "grid", overrides, apply_overrides, from_dict)

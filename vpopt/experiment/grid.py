@@ -2,18 +2,19 @@
 
 Every ``(viewpoint, seed)`` pair of the grid is one job in a single flat list, run by
 ``n_jobs`` loky processes (``inner_max_num_threads=1``: several single-threaded trainings
-beat one trainer fighting over the cores), each through the search layer's
-:func:`vpopt.search.runner.run_one`, so a run is evaluated and recorded exactly as a study
-trial's seed is. The objective caches every run under ``runs_dir``: re-running a grid
+beat one trainer fighting over the cores) by the runner a study uses
+(:func:`vpopt.experiment.runner.iter_runs`), so a run is evaluated and recorded exactly as
+a study trial's seed is. The objective caches every run under ``runs_dir``: re-running a grid
 recomputes nothing, and a killed grid resumes (finished runs return at once, a killed run
 resumes from its last stage file).
 
-Tables: ``reports/<name>/runs.csv`` (the study layer's ``RUN_COLUMNS``, ``stage="grid"``)
-and ``curves.csv`` (``CURVE_COLUMNS``) are rewritten atomically after every completed
-run, so a kill loses no completed run from them. A row already in ``runs.csv`` for the
-same ``cache_key`` is kept as it is when its run comes back from the cache, so a re-run
-leaves the tables byte-for-byte unchanged. ``grid.json`` holds the configuration, the
-seed list, the machine and the package versions the runs were made with.
+Tables: ``reports/<name>/runs.csv`` (``RUN_COLUMNS``, ``stage="grid"``) and ``curves.csv``
+(``CURVE_COLUMNS``), rows and writer of :mod:`vpopt.experiment.records` as for a study, are
+rewritten atomically after every completed run, so a kill loses no completed run from
+them. A row already in ``runs.csv`` for the same ``cache_key`` is kept as it is when its
+run comes back from the cache, so a re-run leaves the tables byte-for-byte unchanged.
+``grid.json`` holds the configuration, the seed list, the machine and the package
+versions the runs were made with.
 """
 
 from __future__ import annotations
@@ -21,30 +22,29 @@ from __future__ import annotations
 import datetime as dt
 import json
 import logging
-import os
 import socket
 import sys
-from collections.abc import Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-import joblib
-import numpy as np
 import pandas as pd
 from tqdm import tqdm
 
-from vpopt.objective.result import package_versions
-from vpopt.report.grid_config import GridConfig, paper_label
-from vpopt.search.runner import machine_info, resolve_objective, run_one
-from vpopt.search.tables import (
-    CURVE_COLUMNS,
+from vpopt.atomic import write_json_atomic
+from vpopt.experiment.grid_config import GridConfig
+from vpopt.experiment.records import (
     RUN_COLUMNS,
-    atomic_write_csv,
-    run_status,
+    curve_part,
+    paper_label,
+    run_frames,
+    run_row,
+    write_run_tables,
 )
+from vpopt.experiment.runner import iter_runs, machine_info, resolve_objective
+from vpopt.objective.result import package_versions
 
-log = logging.getLogger("vpopt.report")
+log = logging.getLogger("vpopt.grid")
 STAGE = "grid"
 
 
@@ -64,62 +64,13 @@ class GridResult:
     note: str = ""
 
 
-def safe_run(index: int, ref: str, viewpoint: Any, seed: int, budget: Any, runs_dir: str,
-             scene: Any) -> tuple[int, dict[str, Any] | None, str | None]:
-    """``(index, record, None)``, or ``(index, None, error)`` if the run raised.
-
-    A failing run must not cancel the other runs of the grid (joblib would), so the
-    error travels back as text and the grid reports it at the end.
-    """
-    try:
-        return index, run_one(ref, viewpoint, seed, budget, runs_dir, scene), None
-    except Exception as exc:  # noqa: BLE001 - reported, not swallowed
-        return index, None, f"{type(exc).__name__}: {exc}"[:2000]
-
-
-def iter_runs(config: GridConfig, jobs: list[tuple[Any, int]]
-              ) -> Iterator[tuple[int, dict[str, Any] | None, str | None]]:
-    """Run ``jobs`` and yield ``safe_run`` results as they complete (any order)."""
-    args = [(i, config.objective, vp, int(s), config.budget, str(config.runs_dir),
-             config.scene) for i, (vp, s) in enumerate(jobs)]
-    n = min((os.cpu_count() or 1) if config.n_jobs == -1 else config.n_jobs, len(args))
-    if n <= 1:  # in this process: simple to debug, and what tests of one job use
-        for a in args:
-            yield safe_run(*a)
-        return
-    with joblib.parallel_config(backend="loky", inner_max_num_threads=1):
-        parallel = joblib.Parallel(n_jobs=n, return_as="generator_unordered")
-        yield from parallel(joblib.delayed(safe_run)(*a) for a in args)
-
-
 def grid_row(config: GridConfig, record: dict[str, Any], seed_index: int) -> dict[str, Any]:
-    """One ``runs.csv`` row (``RUN_COLUMNS``) of a grid run's record."""
+    """One ``runs.csv`` row of a grid run's record (candidate: its Table I letter)."""
     vp = record["viewpoint"]
-    return {
-        "study": config.name, "stage": STAGE, "trial": pd.NA,
-        "candidate": paper_label(vp["theta"], vp["phi"]), "theta": vp["theta"],
-        "phi": vp["phi"], "radius": vp["radius"], "seed": int(record["seed"]),
-        "seed_index": seed_index, "score": record["score"],
-        "normalised_score": record.get("normalised_score"), "status": run_status(record),
-        "budget": (record.get("budget") or {}).get("name", ""),
-        "objective": record.get("objective", config.objective),
-        "run_dir": record.get("run_dir", ""), "cache_key": record.get("cache_key", ""),
-        "cached": bool(record.get("cached", False)), "wall_s": record.get("wall_s"),
-        "worker": f"{socket.gethostname()}:{record.get('pid', '?')}",
-        "datetime_complete": dt.datetime.now(dt.UTC).isoformat(timespec="seconds"),
-    }
-
-
-def curve_rows(config: GridConfig, record: dict[str, Any]) -> pd.DataFrame:
-    """The run's logged rewards as ``curves.csv`` rows (``CURVE_COLUMNS``)."""
-    curve = np.asarray(record.get("curve") or [], dtype=float).reshape(-1, 2)
-    vp = record["viewpoint"]
-    part = pd.DataFrame({"generation": curve[:, 0].astype(int), "reward": curve[:, 1]})
-    fixed = {"study": config.name, "stage": STAGE, "trial": pd.NA, "theta": vp["theta"],
-             "phi": vp["phi"], "radius": vp["radius"], "seed": int(record["seed"])}
-    for key, value in fixed.items():
-        part[key] = value
-    return part[CURVE_COLUMNS]
+    return run_row(record, study=config.name, stage=STAGE,
+                   candidate=paper_label(vp["theta"], vp["phi"]), seed_index=seed_index,
+                   worker=f"{socket.gethostname()}:{record.get('pid', '?')}", when=_now(),
+                   objective=config.objective)
 
 
 def _old_rows(path: Path) -> dict[str, dict[str, Any]]:
@@ -145,7 +96,7 @@ def _old_rows(path: Path) -> dict[str, dict[str, Any]]:
 class _Tables:
     """The grid's runs/curves tables, rewritten atomically as runs complete."""
 
-    def __init__(self, config: GridConfig, jobs: list[tuple[Any, int]]) -> None:
+    def __init__(self, config: GridConfig) -> None:
         self.config = config
         self.runs_csv = config.report_dir / "runs.csv"
         self.curves_csv = config.report_dir / "curves.csv"
@@ -163,18 +114,13 @@ class _Tables:
             old = kept["status"]
             row = {**kept, "status": old if isinstance(old, str) and old else row["status"]}
         self.rows[index] = row
-        self.curves[index] = curve_rows(self.config, record)
+        self.curves[index] = curve_part(row, record)
 
     def write(self) -> None:
         order = sorted(self.rows)
-        runs = pd.DataFrame([self.rows[i] for i in order], columns=RUN_COLUMNS)
-        runs["trial"] = runs["trial"].astype("Int64")
-        parts = [self.curves[i] for i in order if len(self.curves[i])]
-        curves = (pd.concat(parts, ignore_index=True) if parts
-                  else pd.DataFrame(columns=CURVE_COLUMNS))
-        curves["trial"] = curves["trial"].astype("Int64")
-        atomic_write_csv(runs, self.runs_csv)
-        atomic_write_csv(curves, self.curves_csv)
+        runs, curves = run_frames([self.rows[i] for i in order],
+                                  [self.curves[i] for i in order])
+        write_run_tables(runs, curves, self.config.report_dir)
 
 
 def _write_meta(config: GridConfig, records: list[dict[str, Any]], computed: int) -> None:
@@ -201,9 +147,7 @@ def _write_meta(config: GridConfig, records: list[dict[str, Any]], computed: int
             "all_versions": distinct, "n_runs": len(records) or old.get("n_runs", 0),
             "created": old.get("created") if same and old.get("created") else _now(),
             "argv": sys.argv}
-    from vpopt.search.confirm import write_json
-
-    write_json(path, meta)
+    write_json_atomic(path, meta)
 
 
 def _now() -> str:
@@ -231,7 +175,7 @@ def run_grid(config: GridConfig, *, progress: bool = True) -> GridResult:
     resolve_objective(config.objective)  # a bad objective fails before any work
     config.report_dir.mkdir(parents=True, exist_ok=True)
     jobs = config.jobs()
-    tables = _Tables(config, jobs)
+    tables = _Tables(config)
     result = GridResult(config.name, config.report_dir, tables.runs_csv, tables.curves_csv,
                         len(jobs), note=_identity_note(config))
     records: dict[int, dict[str, Any]] = {}
@@ -240,7 +184,9 @@ def run_grid(config: GridConfig, *, progress: bool = True) -> GridResult:
     bar = tqdm(total=len(jobs), desc=f"grid {config.name}", unit="run", file=sys.stderr,
                disable=not progress, dynamic_ncols=True)
     try:
-        for index, record, error in iter_runs(config, jobs):
+        runs = iter_runs(config.objective, jobs, config.budget, config.runs_dir, config.scene,
+                         config.n_jobs)
+        for index, record, error in runs:
             bar.update(1)
             if record is None:
                 vp, seed = jobs[index]

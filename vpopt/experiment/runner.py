@@ -1,0 +1,151 @@
+"""The one runner of studies and grids: resolve ``module:function``, evaluate runs in parallel.
+
+An objective is any function with the signature of ``vpopt.objective:evaluate``::
+
+    evaluate(viewpoint: Viewpoint, seed: int, budget: Budget, runs_dir: Path,
+             scene: SceneConfig | None = None) -> RunResult
+
+Parallel runs use joblib's loky backend with ``inner_max_num_threads=1``: each worker
+process gets one BLAS/OpenMP (and so torch) thread, because several single-threaded
+trainings beat one trainer fighting over the cores. Workers receive the objective as its
+``module:function`` string and import it themselves, so any importable function works.
+A run's record is its ``RunResult.to_dict()`` (JSON-clean) plus ``wall_s`` and ``pid``
+(rows of it: :mod:`vpopt.experiment.records`). :func:`run_many` returns a study trial's
+records in order and raises the first failure; :func:`iter_runs` yields a grid's as they
+complete, with a failure as text so one failing run does not cancel the others.
+:func:`machine_info` is the machine description a study's ``best.json`` and a grid's
+``grid.json`` both record, so every report states it the same way.
+"""
+
+from __future__ import annotations
+
+import functools
+import importlib
+import inspect
+import json
+import math
+import os
+import platform
+import time
+from collections.abc import Callable, Iterator, Sequence
+from pathlib import Path
+from typing import Any
+
+import joblib
+import numpy as np
+
+from vpopt.objective.budget import Budget
+from vpopt.objective.result import RunResult
+from vpopt.scene.config import SceneConfig
+from vpopt.scene.viewpoint import Viewpoint
+
+Objective = Callable[..., RunResult]
+
+
+def machine_info() -> dict[str, Any]:
+    """This machine as a report states it: host, architecture, OS, CPU count, Python."""
+    return {"node": platform.node(), "machine": platform.machine(),
+            "system": f"{platform.system()} {platform.release()}",
+            "cpu_count": os.cpu_count(), "python": platform.python_version()}
+
+
+@functools.lru_cache(maxsize=32)
+def resolve_objective(ref: str) -> Objective:
+    """The function named by ``'module:function'``; ``ValueError`` says what is wrong."""
+    module_name, _, func_name = ref.partition(":")
+    if not module_name or not func_name:
+        raise ValueError(f"objective must be 'module:function', got {ref!r}")
+    try:
+        module = importlib.import_module(module_name)
+    except ImportError as exc:
+        raise ValueError(f"objective {ref!r}: cannot import module {module_name!r} ({exc})"
+                         ) from None
+    func = getattr(module, func_name, None)
+    if not callable(func):
+        raise ValueError(f"objective {ref!r}: module {module_name!r} has no function "
+                         f"{func_name!r}")
+    try:
+        inspect.signature(func).bind(None, 0, None, None, scene=None)
+    except TypeError:
+        raise ValueError(
+            f"objective {ref!r} must accept (viewpoint, seed, budget, runs_dir, scene=None), "
+            f"its signature is {inspect.signature(func)}") from None
+    except ValueError:  # builtins without a signature: trust them
+        pass
+    return func
+
+
+def _json_default(value: Any) -> Any:
+    if isinstance(value, np.generic):
+        return value.item()
+    if isinstance(value, np.ndarray):
+        return value.tolist()
+    if isinstance(value, Path):
+        return str(value)
+    raise TypeError(f"not JSON serialisable: {type(value).__name__}")
+
+
+def jsonable(data: Any) -> Any:
+    """``data`` with numpy scalars/arrays and paths turned into JSON types."""
+    return json.loads(json.dumps(data, default=_json_default))
+
+
+def run_one(ref: str, viewpoint: Viewpoint, seed: int, budget: Budget, runs_dir: str,
+            scene: SceneConfig | None) -> dict[str, Any]:
+    """Evaluate one ``(viewpoint, seed)`` and return its JSON-clean record."""
+    func = resolve_objective(ref)
+    t0 = time.perf_counter()
+    result = func(viewpoint, int(seed), budget, Path(runs_dir), scene)
+    wall = time.perf_counter() - t0
+    if not isinstance(result, RunResult):
+        raise TypeError(f"objective {ref!r} returned {type(result).__name__}, not RunResult")
+    if not math.isfinite(float(result.score)):
+        raise ValueError(f"objective {ref!r} returned a non-finite score {result.score!r} "
+                         f"at {viewpoint.label()} seed {seed}")
+    record = jsonable(result.to_dict())
+    record.update(wall_s=wall, pid=os.getpid())
+    return record
+
+
+def safe_run(index: int, ref: str, viewpoint: Viewpoint, seed: int, budget: Budget,
+             runs_dir: str, scene: SceneConfig | None
+             ) -> tuple[int, dict[str, Any] | None, str | None]:
+    """``(index, record, None)``, or ``(index, None, error)`` if the run raised."""
+    try:
+        return index, run_one(ref, viewpoint, seed, budget, runs_dir, scene), None
+    except Exception as exc:  # noqa: BLE001 - reported by the caller, not swallowed
+        return index, None, f"{type(exc).__name__}: {exc}"[:2000]
+
+
+def _parallel(func: Callable[..., Any], args: list[tuple[Any, ...]], n_jobs: int,
+              ordered: bool) -> Iterator[Any]:
+    """``func(*a)`` for every ``a``: here when one process is asked for, else in loky."""
+    n = min((os.cpu_count() or 1) if n_jobs == -1 else n_jobs, len(args))
+    if n <= 1:  # in this process: simple to debug, and what tests of one job use
+        yield from (func(*a) for a in args)
+        return
+    with joblib.parallel_config(backend="loky", inner_max_num_threads=1):
+        parallel = joblib.Parallel(
+            n_jobs=n, return_as="generator" if ordered else "generator_unordered")
+        yield from parallel(joblib.delayed(func)(*a) for a in args)
+
+
+def run_many(ref: str, tasks: Sequence[tuple[Viewpoint, int]], budget: Budget,
+             runs_dir: str | Path, scene: SceneConfig | None, n_jobs: int
+             ) -> list[dict[str, Any]]:
+    """Records of ``tasks`` (``(viewpoint, seed)`` pairs) in order; ``n_jobs`` processes.
+
+    ``n_jobs == 1`` (or one task) runs in this process; otherwise a reusable loky pool is
+    used (started once per process). The first failing run raises.
+    """
+    args = [(ref, vp, int(seed), budget, str(runs_dir), scene) for vp, seed in tasks]
+    return list(_parallel(run_one, args, n_jobs, ordered=True))
+
+
+def iter_runs(ref: str, tasks: Sequence[tuple[Viewpoint, int]], budget: Budget,
+              runs_dir: str | Path, scene: SceneConfig | None, n_jobs: int
+              ) -> Iterator[tuple[int, dict[str, Any] | None, str | None]]:
+    """:func:`safe_run` results of ``tasks`` as they complete (any order)."""
+    args = [(i, ref, vp, int(seed), budget, str(runs_dir), scene)
+            for i, (vp, seed) in enumerate(tasks)]
+    yield from _parallel(safe_run, args, n_jobs, ordered=False)
