@@ -34,12 +34,12 @@ from pathlib import Path
 import numpy as np
 from tqdm import tqdm
 
+from vpopt.experiment.runner import run_many
 from vpopt.objective.budget import Budget, get_budget
 from vpopt.objective.cli import parse_overrides
 from vpopt.objective.result import RunResult
 from vpopt.scene.config import SceneConfig
 from vpopt.scene.viewpoint import PAPER_GRID, Viewpoint
-from vpopt.search.runner import run_many
 from vpopt.stats import mean_interval
 from vpopt.stats.power import min_detectable_difference
 from vpopt.stats.variance import variance_share

@@ -3,7 +3,8 @@
 This module maps flags onto :class:`~vpopt.experiment.grid_config.GridConfig`; the work is
 :func:`vpopt.experiment.grid.run_grid` and then :func:`vpopt.report.build.build_report`.
 Importing it is cheap (no torch, no Optuna), so ``--help`` and bad grid files answer at
-once.
+once. It lives at the top of the package, not in ``vpopt.experiment``, because it uses both
+the experiment layer and the report layer above it.
 """
 
 from __future__ import annotations

@@ -12,7 +12,9 @@ one runner, one seed list, one run-record type and one writer of ``runs.csv`` /
 - :mod:`~vpopt.experiment.files`: the study/grid file loader core and ``seed_list``.
 - :mod:`~vpopt.experiment.grid_config`: the grid file (``GridConfig``, ``load_grid``).
 - :mod:`~vpopt.experiment.grid`: ``run_grid(config) -> GridResult``.
-- :mod:`~vpopt.experiment.grid_cli`: ``vpopt grid``.
+
+``vpopt grid`` itself is ``vpopt/grid_cli.py``: it runs a grid here and then builds its
+report, so it sits above both layers, beside the command table in ``vpopt/cli.py``.
 
 Import the modules themselves (this package imports nothing, so ``vpopt grid --help``
 loads neither torch nor Optuna).
