@@ -133,6 +133,8 @@ def summarise(results: list[dict]) -> dict:
             "low": iv.low if iv else None, "high": iv.high if iv else None,
             "normalised": float(np.mean(norm)) if norm else None,
             "collapsed": sum(r.get("status") == "collapsed" for r in runs),
+            "vae_retries": sum(len((r.get("controller") or {}).get("vae_collapses") or [])
+                               for r in runs),
             "seconds": float(np.mean([r["wall_s"] for r in runs])),
         })
     groups = {r["label"]: [x["score"] for x in by_label[r["label"]]] for r in rows}
@@ -149,12 +151,13 @@ def _f(x: float | None, fmt: str = ".2f") -> str:
 def markdown(summary: dict, meta: dict) -> str:
     lines = [f"budget `{meta['budget']['name']}`, scene {meta['scene_note']}, "
              f"{meta['machine']}", "",
-             "| viewpoint | θ | φ | n | mean score [95% CI] | normalised | collapsed | s/run |",
-             "|---|---|---|---|---|---|---|---|"]
+             "| viewpoint | θ | φ | n | mean score [95% CI] | normalised | collapsed "
+             "(VAE retries) | s/run |", "|---|---|---|---|---|---|---|---|"]
     for r in summary["rows"]:
         lines.append(f"| {r['label']} | {r['theta']:g} | {r['phi']:g} | {r['n']} | "
                      f"{r['mean']:.2f} [{_f(r['low'])}, {_f(r['high'])}] | "
-                     f"{_f(r['normalised'])} | {r['collapsed']} | {r['seconds']:.0f} |")
+                     f"{_f(r['normalised'])} | {r['collapsed']} ({r['vae_retries']}) | "
+                     f"{r['seconds']:.0f} |")
     lines += ["", "| set | viewpoints | seeds | ICC [95% CI] | F | p (all equal) | "
               "seed sd | detectable diff. (80%) |", "|---|---|---|---|---|---|---|---|"]
     for s in summary["shares"]:

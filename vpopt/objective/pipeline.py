@@ -29,6 +29,7 @@ run side by side in processes and a score does not depend on how many there are.
 
 from __future__ import annotations
 
+import time
 from pathlib import Path
 
 import numpy as np
@@ -124,12 +125,14 @@ def _train_vae_with_retries(run_dir: Path, data: dict, train_idx: np.ndarray,
     ``budget.vae_attempts`` times in all; ``(None, {}, collapses)`` if every attempt died."""
     collapses: list[dict] = []
     for attempt in range(budget.vae_attempts):
+        start = time.perf_counter()
         try:
             vae, meta = stages.vae_stage(run_dir, data, train_idx, held_idx, budget,
                                          _attempt_seed(ss, attempt), bars)
             return vae, meta, collapses
-        except VAECollapseError as err:
-            collapses.append({"attempt": attempt, **{k: float(v) for k, v in err.stats.items()}})
+        except VAECollapseError as err:  # its seconds count: a retry is part of the run's cost
+            collapses.append({"attempt": attempt, "seconds": time.perf_counter() - start,
+                              **{k: float(v) for k, v in err.stats.items()}})
     return None, {}, collapses
 
 
