@@ -17,7 +17,8 @@ from typing import Any
 
 import numpy as np
 
-_PACKAGES = ("vpopt", "torch", "pybullet", "cma", "optuna", "numpy", "scipy", "pandas", "joblib")
+_PACKAGES = ("vpopt", "torch", "pybullet", "cma", "optuna", "numpy", "scipy", "scikit-learn",
+             "pandas", "joblib")
 
 
 def package_versions() -> dict[str, str]:
