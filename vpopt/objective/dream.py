@@ -90,6 +90,8 @@ class DreamEvaluator:
         theta = torch.as_tensor(np.atleast_2d(params), dtype=torch.float32)
         p, e, r = theta.shape[0], self.z0.shape[0], self.rollouts
         u, eps = self._noise(generation)
+        # one tiling per generation, not per step: candidate-major, like the episodes
+        u, eps = u.repeat(1, p), eps.repeat(1, p, 1)
         per = r * e  # episodes per candidate, ordered (rollout, corner)
         z = self.z0.repeat(r, 1).repeat(p, 1)  # (P*R*E, L)
         h, c = self.cell.initial_state(p * per)
@@ -102,7 +104,7 @@ class DreamEvaluator:
             out = type(out)(*(x.float() for x in out))
             h, c = h.float(), c.float()
             totals += out.reward
-            z = self._next_latent(out, u[t].repeat(p), eps[t].repeat(p, 1))
+            z = self._next_latent(out, u[t], eps[t])
         self.steps_run += p * per * self.frames
         self.seconds += time.perf_counter() - start
         return totals.view(p, r, e).mean(1).numpy().astype(np.float64)
