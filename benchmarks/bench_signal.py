@@ -38,11 +38,10 @@ from vpopt.experiment.runner import run_many
 from vpopt.objective.budget import Budget, get_budget
 from vpopt.objective.cli import parse_overrides
 from vpopt.objective.result import RunResult
+from vpopt.report.variance import share_of
 from vpopt.scene.config import SceneConfig
 from vpopt.scene.viewpoint import PAPER_GRID, Viewpoint
 from vpopt.stats import mean_interval
-from vpopt.stats.power import min_detectable_difference
-from vpopt.stats.variance import variance_share
 
 PAPER = [(label, float(t), float(p)) for label, t, p in PAPER_GRID]
 FAR = [("down", 0.0, 90.0), ("behind", 180.0, 15.0), ("occluded", 225.0, 20.0)]
@@ -106,15 +105,13 @@ def load_results(out: Path) -> list[dict]:
 
 
 def _share_row(name: str, groups: dict[str, list[float]]) -> dict:
-    full = {k: v for k, v in groups.items() if len(v) >= 2}
-    if len(full) < 2:
-        return {"set": name, "viewpoints": len(full)}
-    share = variance_share(list(full.values()))
-    n = min(len(v) for v in full.values())
-    mde = min_detectable_difference(n, share.within_sd) if share.within_sd > 0 else 0.0
-    return {"set": name, "viewpoints": len(full), "seeds": n, "icc": share.icc,
-            "icc_low": share.low, "icc_high": share.high, "f": share.f, "p": share.p_value,
-            "within_sd": share.within_sd, "mde_80": mde}
+    share = share_of(groups)
+    if share is None:
+        return {"set": name, "viewpoints": sum(len(v) >= 2 for v in groups.values())}
+    return {"set": name, "viewpoints": share["viewpoints"], "seeds": share["seeds"],
+            "icc": share["icc"], "icc_low": share["low"], "icc_high": share["high"],
+            "f": share["f"], "p": share["p_value"], "within_sd": share["within_sd"],
+            "mde_80": share["mde"]}
 
 
 def summarise(results: list[dict]) -> dict:

@@ -19,6 +19,9 @@ All estimates come from :mod:`vpopt.stats`:
   each pan column marked, the paper's value beside each cell.
 - ``claims``: :func:`vpopt.report.paper.agreement`.
 - ``bands``: :func:`vpopt.stats.learning_curve_bands` over viewpoints with >= 2 seeds.
+- ``variance``: :func:`vpopt.report.variance.variance_summary`, the share of the score's
+  variance the viewpoint explains (ICC(1), its interval, the F test, the detectable
+  difference), over every viewpoint with >= 2 runs.
 
 Power note: each comparison row already carries the test's power at the observed effect
 and the smallest difference detectable at its sample sizes; :func:`add_power_notes` adds
@@ -47,6 +50,7 @@ import pandas as pd
 from vpopt import stats
 from vpopt.report.data import ReportData, analysis_curves, analysis_runs
 from vpopt.report.paper import agreement, paper_value
+from vpopt.report.variance import variance_summary
 from vpopt.stats import StatsSpec
 
 TOP_K = 5
@@ -69,6 +73,7 @@ class Analysis:
     phis: list[float] = field(default_factory=list)
     notes: list[str] = field(default_factory=list)
     best_set: dict[str, Any] | None = None
+    variance: dict[str, Any] | None = None
 
     @property
     def best(self) -> dict[str, Any] | None:
@@ -243,7 +248,8 @@ def analyse(data: ReportData, spec: StatsSpec | None = None) -> Analysis:
 
     return Analysis(runs, viewpoints, comparisons, cells, claims, _bands(data, runs, spec),
                     spec, thetas, phis, notes + _sample_notes(viewpoints),
-                    best_set(data, runs, viewpoints, spec.alpha, spec.rng()))
+                    best_set(data, runs, viewpoints, spec.alpha, spec.rng()),
+                    variance_summary(runs, spec.confidence, spec.alpha))
 
 
 def stats_spec_of(data: ReportData) -> StatsSpec:

@@ -24,6 +24,7 @@ from vpopt.report.analysis import Analysis
 from vpopt.report.best_set import grid_verdict, members_text
 from vpopt.report.data import ReportData
 from vpopt.report.paper import SCALE_NOTE
+from vpopt.report.variance import variance_text
 
 Block = tuple[Any, ...]
 
@@ -128,6 +129,9 @@ def document(data: ReportData, a: Analysis, plots: dict[str, Any]) -> list[Secti
     sections = [_provenance(data), _headline(data, a)]
     sections += _table3(a)
     sections += _comparisons(a)
+    if a.variance:
+        sections.append(Section("Variance explained by the viewpoint",
+                                [("p", variance_text(a.variance))]))
     sections.append(Section("Viewpoints", [("table", T.viewpoints_table(a))]))
     images = [("image", name, caption) for name, caption in PLOT_CAPTIONS.items()
               if name in plots]

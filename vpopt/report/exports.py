@@ -3,7 +3,8 @@
 - ``viewpoints.csv`` / ``viewpoints.json``: one row per viewpoint (``VIEWPOINT_COLUMNS``:
   estimate, interval, method, n, collapsed runs and their rate, seeds, normalised score,
   the paper's value);
-  the JSON also carries the report's provenance.
+  the JSON also carries the report's provenance and ``variance_share`` (the share of the
+  score's variance the viewpoint explains, :mod:`vpopt.report.variance`).
 - ``comparisons.csv``: every test (``COMPARISON_COLUMNS`` first): statistic, p, corrected
   p, effect sizes with intervals, power and the seeds-needed note.
 - ``table3.csv`` and ``agreement.csv`` when the report has a Table III layout.
@@ -113,6 +114,8 @@ def write_json(data: ReportData, a: Analysis) -> list[Path]:
                                  f"{a.spec.confidence:g}", "test": a.spec.test,
                      "correction": a.spec.correction, "alpha": a.spec.alpha,
                      "seed": a.spec.seed},
+           "variance_share": ({k: _clean(v) for k, v in a.variance.items()}
+                              if a.variance else None),
            "viewpoints": viewpoint_records(a)}
     text = json.dumps(doc, indent=2, default=str, allow_nan=False)
     return [write_text(data.directory / "viewpoints.json", text + "\n")]
