@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import shutil
+from pathlib import Path
 
 import numpy as np
 import pandas as pd
@@ -14,7 +15,7 @@ from vpopt.cli import main
 from vpopt.report.variance import share_of, variance_summary, variance_text
 from vpopt.stats.power import power_two_sample
 
-from test_report_answer import TABLE3_QUICK
+TABLE3_QUICK = Path(__file__).resolve().parents[2] / "reports" / "table3-quick"
 
 
 def _groups(effects, n, seed):
