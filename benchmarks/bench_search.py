@@ -39,7 +39,7 @@ from vpopt.search.space import SearchSpace, angular_distance
 from vpopt.search.synthetic import LANDSCAPES, simulate
 from vpopt.stats import mean_interval
 
-SAMPLERS = ("sphere-gp", "tpe", "random", "grid")
+SAMPLERS = ("sphere-gp", "sphere-botorch", "tpe", "random", "grid")
 CHECKPOINTS = (10, 20, 40)
 BLOCKS = {"tuning": 0, "held-out": 1000}
 

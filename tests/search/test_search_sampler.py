@@ -18,6 +18,19 @@ optuna.logging.set_verbosity(optuna.logging.WARNING)
 ZONE = SearchSpace().zone()
 
 
+def _botorch_sampler(**kwargs):
+    pytest.importorskip("botorch")
+    from vpopt.search.botorch_sampler import SphereBoTorchSampler
+
+    return SphereBoTorchSampler(**kwargs)
+
+
+#: Every sphere sampler passes the same contract tests (determinism, spreading workers,
+#: a searched radius and a line pan, a pure function of the trials).
+SAMPLER_KINDS = {"sphere-gp": SphereGPSampler, "sphere-botorch": _botorch_sampler}
+kinds = pytest.mark.parametrize("kind", list(SAMPLER_KINDS))
+
+
 def test_qmc_points_cover_the_zone_evenly():
     pts = ZONE.qmc(1024, seed=3)
     assert pts[:, 0].min() >= 0 and pts[:, 0].max() < 360
@@ -80,11 +93,11 @@ def test_sphere_gp_finds_the_wrapped_optimum(seed):
     assert Viewpoint(rec.theta, rec.phi).angular_distance(opt) < 15.0
 
 
-def _proposals(seed: int, n: int = 12) -> list[tuple[float, float]]:
+def _proposals(seed: int, n: int = 12, kind: str = "sphere-gp") -> list[tuple[float, float]]:
     landscape = LANDSCAPES["wrapped_peak"]
     study = optuna.create_study(direction="maximize",
-                                sampler=SphereGPSampler(seed=seed, n_startup_trials=4,
-                                                        n_candidates=256))
+                                sampler=SAMPLER_KINDS[kind](seed=seed, n_startup_trials=4,
+                                                            n_candidates=256))
     for _ in range(n):
         t = study.ask()
         theta, phi = t.suggest_float("theta", 0, 360), t.suggest_float("phi", 10, 85)
@@ -92,16 +105,18 @@ def _proposals(seed: int, n: int = 12) -> list[tuple[float, float]]:
     return [(t.params["theta"], t.params["phi"]) for t in study.trials]
 
 
-def test_sampler_is_deterministic_and_seeded():
-    assert _proposals(5) == _proposals(5)
-    assert _proposals(5) != _proposals(6)
+@kinds
+def test_sampler_is_deterministic_and_seeded(kind):
+    assert _proposals(5, kind=kind) == _proposals(5, kind=kind)
+    assert _proposals(5, kind=kind) != _proposals(6, kind=kind)
 
 
-def test_sampler_spreads_concurrent_trials():
+@kinds
+def test_sampler_spreads_concurrent_trials(kind):
     """Two trials asked before either is told (two workers) get different points."""
     study = optuna.create_study(direction="maximize",
-                                sampler=SphereGPSampler(seed=0, n_startup_trials=3,
-                                                        n_candidates=256, explore_every=0))
+                                sampler=SAMPLER_KINDS[kind](seed=0, n_startup_trials=3,
+                                                            n_candidates=256, explore_every=0))
     for _ in range(6):
         t = study.ask()
         theta, phi = t.suggest_float("theta", 0, 360), t.suggest_float("phi", 10, 85)
@@ -112,10 +127,11 @@ def test_sampler_spreads_concurrent_trials():
     assert angular_distance([pa], [pb])[0] > 1.0
 
 
-def test_sampler_respects_a_searched_radius_and_a_line_pan():
+@kinds
+def test_sampler_respects_a_searched_radius_and_a_line_pan(kind):
     study = optuna.create_study(direction="maximize",
-                                sampler=SphereGPSampler(seed=0, n_startup_trials=3,
-                                                        n_candidates=128))
+                                sampler=SAMPLER_KINDS[kind](seed=0, n_startup_trials=3,
+                                                            n_candidates=128))
     for _ in range(8):
         t = study.ask()
         theta = t.suggest_float("theta", -60, 60)
@@ -185,3 +201,41 @@ def test_global_step_goes_to_the_empty_cap_and_spreads_workers():
     redo = again.sample_relative(study, frozen,
                                  again.infer_relative_search_space(study, frozen))
     assert [redo["theta"], redo["phi"]] == pytest.approx(pb)
+
+
+@kinds
+def test_a_proposal_is_a_pure_function_of_the_trials(kind):
+    """A fresh sampler asked for trial n in the same state proposes the same point, while
+    another trial runs (a global step every 2nd trial, so both steps are covered), and
+    leaves the caller's torch random stream alone."""
+    import torch
+
+    def make():
+        return SAMPLER_KINDS[kind](seed=4, n_startup_trials=3, n_candidates=256,
+                                   explore_every=2)
+
+    study = optuna.create_study(direction="maximize", sampler=make())
+    hill = LANDSCAPES["twin_peaks"]
+    for _ in range(7):
+        t = study.ask()
+        theta, phi = t.suggest_float("theta", 0, 360), t.suggest_float("phi", 10, 85)
+        study.tell(t, hill.noisy_score(theta, phi, 1)[0])
+    for _ in range(2):  # trial 7 (local) runs while trial 8 (global) is proposed; then 9
+        t = study.ask()
+        torch.manual_seed(123)
+        expected = torch.rand(1).item()
+        torch.manual_seed(123)
+        p = [t.suggest_float("theta", 0, 360), t.suggest_float("phi", 10, 85)]
+        assert torch.rand(1).item() == expected  # the proposal drew on a forked stream
+        again = make()
+        frozen = study._storage.get_trial(t._trial_id)
+        redo = again.sample_relative(study, frozen, again.infer_relative_search_space(study,
+                                                                                    frozen))
+        assert [redo["theta"], redo["phi"]] == pytest.approx(p)
+
+
+def test_botorch_sampler_finds_the_wrapped_optimum():
+    """BoTorch's GP on the unit vector wraps pan too: within 15 degrees after 25 trials."""
+    landscape = LANDSCAPES["wrapped_peak"]
+    rec = simulate(landscape, _botorch_sampler(seed=0, n_candidates=512), 25, seeds=(1, 2))[25]
+    assert Viewpoint(rec.theta, rec.phi).angular_distance(landscape.optimum) < 15.0

@@ -50,7 +50,7 @@ from vpopt.scene.viewpoint import PAPER_GRID
 from vpopt.search.space import SearchSpace
 from vpopt.stats.choices import DEFAULT_PAIRED_TEST, TESTS
 
-SAMPLER_NAMES = ("sphere-gp", "tpe", "gp", "qmc", "random", "grid")
+SAMPLER_NAMES = ("sphere-gp", "sphere-botorch", "tpe", "gp", "qmc", "random", "grid")
 BASELINES = ("best-grid", "none") + tuple(label for label, _, _ in PAPER_GRID)
 
 @dataclass(frozen=True)

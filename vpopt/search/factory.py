@@ -31,6 +31,16 @@ def _sphere(cfg: SamplerConfig, space: SearchSpace, seed: int) -> optuna.sampler
                            explore_lengthscale=cfg.explore_lengthscale)
 
 
+def _botorch(cfg: SamplerConfig, space: SearchSpace, seed: int
+             ) -> optuna.samplers.BaseSampler:
+    # Imported here: BoTorch is optional, and only this sampler needs it.
+    from vpopt.search.botorch_sampler import SphereBoTorchSampler
+
+    return SphereBoTorchSampler(seed=seed, n_startup_trials=cfg.n_startup_trials,
+                                n_candidates=cfg.n_candidates,
+                                explore_every=cfg.explore_every)
+
+
 def _tpe(cfg: SamplerConfig, space: SearchSpace, seed: int) -> optuna.samplers.BaseSampler:
     return optuna.samplers.TPESampler(seed=seed, n_startup_trials=cfg.n_startup_trials)
 
@@ -78,6 +88,8 @@ def _grid(cfg: SamplerConfig, space: SearchSpace, seed: int) -> optuna.samplers.
 #: name -> (factory, one-line summary)
 SAMPLERS: dict[str, tuple[Factory, str]] = {
     "sphere-gp": (_sphere, "GP on the viewing direction's unit vector (pan wraps); default"),
+    "sphere-botorch": (_botorch, "sphere-gp's scheme with BoTorch's GP, qLogNEI and "
+                                 "Thompson global steps (needs botorch)"),
     "tpe": (_tpe, "Optuna's TPE (pan is a line)"),
     "gp": (_gp, "Optuna's GPSampler (pan is a line; uses torch)"),
     "qmc": (_qmc, "scrambled Sobol points in (pan, tilt)"),

@@ -160,19 +160,30 @@ class SphereGPSampler(BaseSampler):
         model = SphereGP(zone, random_state=int(rng.integers(2**31))).fit(x, y)
         fitted, _ = model.predict(x)
         best = float(fitted.max())
-        # Trust regions around the best three by posterior mean and by observed value: a
-        # lone high trial on a narrow peak's flank is where the model is most likely wrong.
-        top = x[np.unique(np.concatenate([np.argsort(-fitted)[:3], np.argsort(-y)[:3]]))]
+        cands = self._candidates(zone, x, y, fitted, rng)
         model = model.condition_on(running)
-        cands = np.vstack([
+        kind = self._acquisition
+        first = cands[int(np.argmax(self._score(model, cands, best, kind)))]
+        local = self._refinements(zone, first, rng)
+        return local[int(np.argmax(self._score(model, local, best, kind)))]
+
+    def _candidates(self, zone: Zone, x: np.ndarray, y: np.ndarray, fitted: np.ndarray,
+                    rng: np.random.Generator) -> np.ndarray:
+        """Sobol points of the zone plus trust regions (2, 6, 15 degrees) around the best
+        three trials by posterior mean (``fitted``) and the best three by observed value:
+        a lone high trial on a narrow peak's flank is where the model is most likely wrong.
+        """
+        top = x[np.unique(np.concatenate([np.argsort(-fitted)[:3], np.argsort(-y)[:3]]))]
+        return np.vstack([
             zone.qmc(self._n_candidates, int(rng.integers(2**31))),
             *[zone.perturb(top, s, 32, rng) for s in (2.0, 6.0, 15.0)],
         ])
-        kind = self._acquisition
-        first = cands[int(np.argmax(self._score(model, cands, best, kind)))]
-        local = np.vstack([first[None, :], zone.perturb(first, 1.0, 64, rng),
-                           zone.perturb(first, 3.0, 64, rng)])
-        return local[int(np.argmax(self._score(model, local, best, kind)))]
+
+    @staticmethod
+    def _refinements(zone: Zone, first: np.ndarray, rng: np.random.Generator) -> np.ndarray:
+        """``first`` and a second, tighter round of perturbations (1 and 3 degrees) around it."""
+        return np.vstack([first[None, :], zone.perturb(first, 1.0, 64, rng),
+                          zone.perturb(first, 3.0, 64, rng)])
 
     def _score(self, model: SphereGP, cands: np.ndarray, best: float, kind: str
                ) -> np.ndarray:
