@@ -46,6 +46,7 @@ from vpopt.stats import mean_interval
 PAPER = [(label, float(t), float(p)) for label, t, p in PAPER_GRID]
 FAR = [("down", 0.0, 90.0), ("behind", 180.0, 15.0), ("occluded", 225.0, 20.0)]
 OBJECTIVE = "vpopt.objective:evaluate"
+STATS_SEED = 0  # seeds the bootstrap of the per-viewpoint intervals
 
 
 def seed_list(root_seed: int, n: int) -> list[int]:
@@ -114,6 +115,14 @@ def _share_row(name: str, groups: dict[str, list[float]]) -> dict:
             "mde_80": share["mde"]}
 
 
+def run_seconds(record: dict) -> float:
+    """A run's cost: its wall seconds, or for a run taken from the run cache (whose wall
+    time is the lookup's) the sum of the stage timings it recorded when it was computed."""
+    if record.get("cached") and record.get("timings"):
+        return float(sum(record["timings"].values()))
+    return float(record["wall_s"])
+
+
 def summarise(results: list[dict]) -> dict:
     """Per-viewpoint rows and the variance share over all and over the paper's six."""
     by_label: dict[str, list[dict]] = {}
@@ -123,7 +132,9 @@ def summarise(results: list[dict]) -> dict:
     for label, runs in by_label.items():
         scores = [r["score"] for r in runs]
         norm = [r["normalised_score"] for r in runs if r["normalised_score"] is not None]
-        iv = mean_interval(scores) if len(scores) >= 2 else None
+        # Seeded, as the reports' are: the same results give the same table.
+        iv = (mean_interval(scores, rng=np.random.default_rng(STATS_SEED))
+              if len(scores) >= 2 else None)
         rows.append({
             "label": label, "theta": runs[0]["viewpoint"]["theta"],
             "phi": runs[0]["viewpoint"]["phi"], "n": len(runs), "mean": float(np.mean(scores)),
@@ -132,7 +143,7 @@ def summarise(results: list[dict]) -> dict:
             "collapsed": sum(r.get("status") == "collapsed" for r in runs),
             "vae_retries": sum(len((r.get("controller") or {}).get("vae_collapses") or [])
                                for r in runs),
-            "seconds": float(np.mean([r["wall_s"] for r in runs])),
+            "seconds": float(np.mean([run_seconds(r) for r in runs])),
         })
     groups = {r["label"]: [x["score"] for x in by_label[r["label"]]] for r in rows}
     paper = {k: v for k, v in groups.items() if k in {lab for lab, _, _ in PAPER}}
