@@ -7,10 +7,10 @@ the acquisition taken from BoTorch instead of scikit-learn and hand-written UCB:
 
 - model: ``SingleTaskGP`` on the viewing direction's unit vector (``Zone.features``), a
   ``ScaleKernel(MaternKernel(nu=2.5))`` whose length-scale prior is the sphere GP's
-  (log-normal, median 0.25 chord ~ 14 degrees, log-sd 0.75: BoTorch's default prior is
-  scaled for the unit cube in many dimensions and puts its median at a length of ~7,
-  which on a unit sphere is "flat"), learned Gaussian noise, ``Standardize`` outcomes,
-  fitted by ``fit_gpytorch_mll`` (MAP under the priors);
+  (log-normal, median 0.25 chord ~ 14 degrees, log-sd 0.75: BoTorch's default,
+  ``get_covar_module_with_dim_scaled_prior`` for 3 inputs, has its median at 7.1, which
+  on a unit sphere, whose chords are at most 2, is "flat"), learned Gaussian noise,
+  ``Standardize`` outcomes, fitted by ``fit_gpytorch_mll`` (MAP under the priors);
 - local step: ``qLogNoisyExpectedImprovement`` (noise-aware, so a lucky trial is not the
   incumbent; trials running elsewhere are its ``X_pending``), maximised over the candidate
   set and refined around the winner, as the sphere GP's UCB is;
@@ -32,7 +32,6 @@ its floating-point result does not depend on the caller's thread settings.
 
 from __future__ import annotations
 
-import math
 import warnings
 from contextlib import contextmanager
 from typing import Any
@@ -40,11 +39,13 @@ from typing import Any
 import numpy as np
 from threadpoolctl import threadpool_limits
 
+from vpopt.search.gp import _PRIOR_MEAN, _PRIOR_SD
 from vpopt.search.sampler import SphereGPSampler
 from vpopt.search.space import Zone
 
-#: The sphere GP's length-scale prior (``vpopt.search.gp``): median 0.25 chord, log-sd 0.75.
-LENGTHSCALE_PRIOR = (math.log(0.25), 0.75)
+#: The sphere GP's length-scale prior (``vpopt.search.gp``), so both models admit the
+#: same features: (log-median, log-sd).
+LENGTHSCALE_PRIOR = (float(_PRIOR_MEAN[1]), float(_PRIOR_SD[1]))
 MC_SAMPLES = 128
 
 
