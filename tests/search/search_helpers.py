@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import os
+import signal
 import subprocess
 import sys
 import tomllib
@@ -78,10 +79,16 @@ def run_cli(*args: str, cwd: Path, timeout: float = 120, **env: str
                           timeout=timeout, check=False)
 
 
+def _default_sigint() -> None:
+    # A shell's background jobs start with SIGINT ignored, and Python then installs no
+    # KeyboardInterrupt handler: the child must get SIGINT as a terminal's Ctrl-C gives it.
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+
+
 def popen_cli(*args: str, cwd: Path, **env: str) -> subprocess.Popen[str]:
     cmd = [sys.executable, "-m", "vpopt.cli", "study", *args, "--no-progress"]
     return subprocess.Popen(cmd, cwd=cwd, env=cli_env(**env), stdout=subprocess.PIPE,
-                            stderr=subprocess.PIPE, text=True)
+                            stderr=subprocess.PIPE, text=True, preexec_fn=_default_sigint)
 
 
 def sqlite_url(tmp_path: Path, name: str = "synthetic") -> str:

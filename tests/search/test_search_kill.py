@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import signal
 import time
 
 import pandas as pd
@@ -46,3 +47,25 @@ def test_sigkill_mid_trial_then_rerun(tmp_path):
     assert set(runs.trial) == {t[0] for t in trials if t[1] == "COMPLETE"}
     done = calls(tmp_path)
     assert len(done) == len(set(done)) == 8  # no run computed twice, none lost
+
+
+def test_sigint_with_runs_in_worker_processes_exits_and_requeues(tmp_path):
+    """Ctrl-C while a trial's two seeds run in loky workers: exit 130 promptly, re-queue."""
+    path = write_study(tmp_path, objective="vpopt.search.synthetic:sleepy_wrapped_peak",
+                       n_trials=2, n_jobs=2, warm_start=False, confirm__n_candidates=0,
+                       sampler__n_startup_trials=2)
+    log = tmp_path / "runs" / "synthetic"
+    # Each run sleeps far longer than the test waits: exiting means the workers were
+    # stopped, not waited for.
+    proc = popen_cli(str(path), cwd=tmp_path, VPOPT_SYNTHETIC_SLEEP="300")
+    deadline = time.monotonic() + 60
+    while time.monotonic() < deadline and len(_lines(log / "started.log")) < 2:
+        time.sleep(0.05)
+    assert len(_lines(log / "started.log")) == 2, proc.communicate(timeout=5)
+    proc.send_signal(signal.SIGINT)
+    _, stderr = proc.communicate(timeout=30)
+    assert proc.returncode == 130, stderr
+    assert "interrupted; completed work is saved" in stderr
+    states = [t[1] for t in snapshot(sqlite_url(tmp_path), "synthetic")]
+    assert states == ["FAIL", "WAITING"]  # the interrupted viewpoint is queued to go first
+    assert calls(tmp_path) == []  # nothing half-done was recorded as computed
