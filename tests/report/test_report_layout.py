@@ -174,3 +174,32 @@ def test_study_report(tmp_path, monkeypatch):
         table = pd.read_csv(d / name)
         assert set(table["machine"]) == {text} and set(table["budget"]) == {"smoke"}, name
     assert (d / "plots" / "plane.png").exists() and (d / "plots" / "plane.svg").exists()
+
+
+def test_study_plane_shows_mean_and_uncertainty_and_views_name_the_baseline(tmp_path,
+                                                                           monkeypatch):
+    from vpopt.report.plane import posterior_surface
+    from vpopt.report.plots import plane_figure, view_targets
+
+    monkeypatch.chdir(tmp_path)
+    study = REPO / "tests" / "search" / "synthetic.toml"
+    assert main(["study", str(study), "--no-progress", "--n-trials", "10"]) == 0
+    data = load_report(tmp_path / "reports" / "synthetic")
+    a = analyse(data)
+    surface = posterior_surface(data, data.runs)
+    assert surface is not None and np.nanmin(surface.sd) >= 0
+    assert np.nanmax(surface.sd) > np.nanmin(surface.sd)  # far from trials it is unsure
+    fig = plane_figure(a, data.provenance, surface, (10.0, 40.0, 1.6))
+    panels = [ax for ax in fig.axes if ax.get_label() != "<colorbar>"]
+    assert len(panels) == 2  # posterior mean above, its sd below
+    for ax in panels:  # the paper's six are marked on both, evaluated or not
+        letters = {t.get_text() for t in ax.texts}
+        assert set("abcdef") <= letters
+    targets = view_targets(data, a)
+    labels = "\n".join(label for label, _ in targets)
+    base = data.best["baseline"]["viewpoint"]
+    assert "the study's baseline" in labels and "paper's best (Table III)" in labels
+    assert any(abs(vp.theta - base["theta"] % 360) < 1e-9 and abs(vp.phi - base["phi"]) < 1e-9
+               for _, vp in targets)
+    # distinct panels only: the same viewpoint under two names is one panel
+    assert len({(round(vp.theta, 6), round(vp.phi, 6)) for _, vp in targets}) == len(targets)

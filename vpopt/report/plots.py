@@ -9,9 +9,10 @@ writes it as PNG and SVG. Figures:
 - ``forest``: the top viewpoints' intervals;
 - ``curves_all`` / ``curves_theta`` / ``curves_phi``: learning curves like the paper's
   Figs. 7, 8 and 9 (mean over seeds and its 95% band at every logged generation);
-- ``views``: renders of the recommended and the paper's best viewpoints. "Recommended"
-  is a study's ``best.json`` recommendation, or a grid's viewpoint with the highest mean
-  score; "the paper's best" is Table III's winner (pan 90, tilt 30). Both are rendered
+- ``views``: renders of the recommended viewpoint, a study's confirm baseline and the
+  paper's best. "Recommended" is a study's ``best.json`` recommendation (the decided
+  answer), or a grid's viewpoint with the highest mean score; "the paper's best" is
+  Table III's winner (pan 90, tilt 30). All are rendered
   by :func:`vpopt.scene.contact_sheet.render_views` in the report's own scene, so what
   is shown is what the agent saw, at a larger size.
 """
@@ -32,7 +33,7 @@ from vpopt.report.data import ReportData
 from vpopt.report.paper import PAPER_BEST
 from vpopt.report.plane import Surface, recommendation
 from vpopt.report.provenance import Provenance
-from vpopt.scene.viewpoint import DEFAULT_RADIUS, Viewpoint
+from vpopt.scene.viewpoint import DEFAULT_RADIUS, PAPER_GRID, Viewpoint
 
 FOOTER_PT = 6.5
 RENDER_SIZE = 256
@@ -110,29 +111,19 @@ def _mark_best_set(ax: Any, a: Analysis) -> None:
                       f"{a.best_set['alpha']:g})")
 
 
-def plane_figure(a: Analysis, prov: Provenance, surface: Surface | None = None,
-                 recommended: tuple[float, float, float] | None = None) -> Figure:
-    """Mean score over pan (x, [0, 360), periodic) and tilt (y); a grid's heatmap."""
-    if surface is None and not a.cells.empty and recommended is None:
-        return grid_heatmap_figure(a, prov)
-    fig = Figure(figsize=(8.0, 4.6))
-    ax = fig.add_subplot()
-    vp = a.viewpoints
-    if surface is not None:
-        cs = ax.contourf(surface.theta, surface.phi, surface.mean, levels=20, cmap="viridis")
-        fig.colorbar(cs, ax=ax, label="posterior mean score")
-        ax.scatter(surface.points[:, 0] % 360.0, surface.points[:, 1], c="white", s=14,
-                   edgecolors="black", linewidths=0.5, label="evaluated trials")
-        ax.set_title(surface.note, fontsize=8)
-    else:
-        sc = ax.scatter(vp["theta"], vp["phi"], c=vp["estimate"], cmap="viridis", s=40,
-                        edgecolors="black")
-        fig.colorbar(sc, ax=ax, label="mean score over seeds")
-        ax.set_title("mean score of each evaluated viewpoint", fontsize=8)
-    paper = vp[vp["label"] != ""]
-    for r in paper.itertuples():
-        ax.annotate(r.label, (r.theta, r.phi), fontsize=8, color="red", ha="right",
+def _mark_paper_grid(ax: Any) -> None:
+    """The paper's six viewpoints (Table I), evaluated or not: red crosses with letters."""
+    ax.scatter([t for _, t, _ in PAPER_GRID], [p for _, _, p in PAPER_GRID], marker="x",
+               c="red", s=28, linewidths=1.2, zorder=3, label="paper's six (Table I)")
+    for label, theta, phi in PAPER_GRID:
+        ax.annotate(label, (theta, phi), fontsize=8, color="red", ha="right",
                     xytext=(-5, 3), textcoords="offset points")
+
+
+def _plane_axes(ax: Any, a: Analysis, recommended: tuple[float, float, float] | None,
+                legend: bool) -> None:
+    """What every plane panel shows on top of its colours, and the periodic pan axis."""
+    _mark_paper_grid(ax)
     if a.best_set:
         ms = a.best_set["members"]
         ax.scatter([m["theta"] for m in ms], [m["phi"] for m in ms], marker="o", s=170,
@@ -146,8 +137,46 @@ def plane_figure(a: Analysis, prov: Provenance, surface: Surface | None = None,
     ax.set_ylim(0, 90)
     ax.set_xlabel("pan θ [°] (periodic: 360 = 0)")
     ax.set_ylabel("tilt φ [°]")
-    if ax.get_legend_handles_labels()[0]:
+    if legend and ax.get_legend_handles_labels()[0]:
         ax.legend(loc="upper right", fontsize=7)
+
+
+def _surface_panel(fig: Figure, ax: Any, surface: Surface, values: np.ndarray,
+                   label: str, cmap: str) -> None:
+    cs = ax.contourf(surface.theta, surface.phi, values, levels=20, cmap=cmap)
+    fig.colorbar(cs, ax=ax, label=label)
+    ax.scatter(surface.points[:, 0] % 360.0, surface.points[:, 1], c="white", s=14,
+               edgecolors="black", linewidths=0.5, label="evaluated trials")
+
+
+def plane_figure(a: Analysis, prov: Provenance, surface: Surface | None = None,
+                 recommended: tuple[float, float, float] | None = None) -> Figure:
+    """Score over pan (x, [0, 360), periodic) and tilt (y); a grid's heatmap.
+
+    A study's figure has two panels on the same axes: the GP's posterior mean, and its
+    uncertainty (the latent posterior sd: where the model has not looked).
+    """
+    if surface is None and not a.cells.empty and recommended is None:
+        return grid_heatmap_figure(a, prov)
+    if surface is None:
+        fig = Figure(figsize=(8.0, 4.6))
+        ax = fig.add_subplot()
+        vp = a.viewpoints
+        sc = ax.scatter(vp["theta"], vp["phi"], c=vp["estimate"], cmap="viridis", s=40,
+                        edgecolors="black")
+        fig.colorbar(sc, ax=ax, label="mean score over seeds")
+        ax.set_title("mean score of each evaluated viewpoint", fontsize=8)
+        _plane_axes(ax, a, recommended, legend=True)
+        return finish(fig, prov)
+    fig = Figure(figsize=(8.0, 8.4))
+    top, bottom = fig.subplots(2, 1)
+    _surface_panel(fig, top, surface, surface.mean, "posterior mean score", "viridis")
+    top.set_title(surface.note, fontsize=8)
+    _plane_axes(top, a, recommended, legend=True)
+    _surface_panel(fig, bottom, surface, surface.sd, "posterior sd (latent)", "magma")
+    bottom.set_title("its uncertainty: the posterior sd of the mean score, noise removed",
+                     fontsize=8)
+    _plane_axes(bottom, a, recommended, legend=False)
     return finish(fig, prov)
 
 
@@ -243,14 +272,26 @@ def views_figure(images: list[np.ndarray], labels: list[str], prov: Provenance) 
         ax.imshow(image, interpolation="nearest")
         ax.set_title(label, fontsize=8)
         ax.axis("off")
-    return finish(fig, prov, "Camera views: recommended and the paper's best")
+    return finish(fig, prov, "Camera views, as the agent sees them (enlarged)")
 
 
 # --- camera views --------------------------------------------------------------
 
 
+def _study_baseline(data: ReportData) -> Viewpoint | None:
+    vp = ((data.best or {}).get("baseline") or {}).get("viewpoint")
+    if not vp:
+        return None
+    return Viewpoint(float(vp["theta"]), float(vp["phi"]),
+                     float(vp.get("radius", DEFAULT_RADIUS)))
+
+
 def view_targets(data: ReportData, a: Analysis) -> list[tuple[str, Viewpoint]]:
-    """``(label, viewpoint)`` of the recommended and the paper's best viewpoints."""
+    """``(label, viewpoint)``: the recommended, a study's baseline and the paper's best.
+
+    One panel per distinct viewpoint: when the answer is the baseline, or the baseline is
+    the paper's best, their labels are joined on one panel.
+    """
     rec = recommendation(data)
     best = a.best
     radius = DEFAULT_RADIUS
@@ -263,11 +304,21 @@ def view_targets(data: ReportData, a: Analysis) -> list[tuple[str, Viewpoint]]:
         what = f"best mean score (n={int(best['n'])})"
     else:
         return []
-    paper = Viewpoint(PAPER_BEST[0], PAPER_BEST[1], ours.radius)
-    same = abs(ours.angular_distance(paper)) < 1e-6
-    return [(f"ours, {what}:\nθ={ours.theta:.1f}° φ={ours.phi:.1f}°", ours),
-            (f"paper's best (Table III){' = ours' if same else ''}:\n"
-             f"θ={paper.theta:g}° φ={paper.phi:g}°", paper)]
+    targets = [(f"ours, {what}", ours)]
+    baseline = _study_baseline(data) if rec is not None else None
+    if baseline is not None:
+        targets.append(("the study's baseline", baseline))
+    targets.append(("paper's best (Table III)", Viewpoint(PAPER_BEST[0], PAPER_BEST[1],
+                                                          ours.radius)))
+    panels: list[tuple[list[str], Viewpoint]] = []
+    for label, vp in targets:
+        same = next((p for p in panels if p[1].angular_distance(vp) < 1e-6), None)
+        if same is None:
+            panels.append(([label], vp))
+        else:
+            same[0].append(label)
+    return [(" = ".join(labels) + f":\nθ={vp.theta:.1f}° φ={vp.phi:.1f}°", vp)
+            for labels, vp in panels]
 
 
 def _scene(data: ReportData) -> Any:
