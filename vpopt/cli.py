@@ -6,16 +6,22 @@ Each entry of ``COMMANDS`` names a module that defines ``add_arguments(parser)``
 a ``ValueError`` (bad input) becomes one line ``vpopt <command>: error: ...`` on stderr
 and exit status 2, an ``OSError`` (a path that cannot be read or written) one line and
 status 2, anything else one line and status 1 (``VPOPT_TRACEBACK=1`` shows the
-traceback); Ctrl-C exits 130. ``DESCRIPTION`` is what ``vpopt --help`` opens with.
+traceback); Ctrl-C exits 130. SIGTERM (``kill PID``, ``docker stop``, a batch scheduler's
+end of job) is handled like Ctrl-C, so the same clean-up runs (a study re-queues its
+interrupted trial and stops its worker processes), and exits 143. ``DESCRIPTION`` is what
+``vpopt --help`` opens with.
 """
 
 from __future__ import annotations
 
 import argparse
+import contextlib
 import importlib
 import os
+import signal
 import sys
-from collections.abc import Sequence
+import threading
+from collections.abc import Iterator, Sequence
 
 DESCRIPTION = """\
 vpopt chooses a camera viewpoint for teleoperating a robot arm without human subject
@@ -55,6 +61,36 @@ def positive_int(text: str) -> int:
     return value
 
 
+class Terminated(KeyboardInterrupt):
+    """SIGTERM, raised where Ctrl-C would be so every interrupt handler sees it.
+
+    A ``KeyboardInterrupt`` subclass on purpose: Optuna fails and the trial loop re-queues
+    an interrupted trial, and joblib stops its workers, on ``KeyboardInterrupt``.
+    """
+
+
+def _raise_terminated(signum: int, frame: object) -> None:
+    raise Terminated(f"signal {signum}")
+
+
+@contextlib.contextmanager
+def _sigterm_as_interrupt() -> Iterator[None]:
+    """SIGTERM raises :class:`Terminated` inside; the previous handler is restored after.
+
+    Left alone when someone else already handles SIGTERM, or off the main thread (where
+    Python cannot set signal handlers).
+    """
+    if (threading.current_thread() is not threading.main_thread()
+            or signal.getsignal(signal.SIGTERM) != signal.SIG_DFL):
+        yield
+        return
+    signal.signal(signal.SIGTERM, _raise_terminated)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGTERM, signal.SIG_DFL)
+
+
 def _os_error(exc: OSError) -> str:
     if exc.filename and exc.strerror:
         return f"{exc.filename}: {exc.strerror}"
@@ -71,14 +107,16 @@ def main(argv: Sequence[str] | None = None) -> int:
         return 2
     module = importlib.import_module(COMMANDS[args.command][0])
     try:
-        return int(module.run(args) or 0)
+        with _sigterm_as_interrupt():
+            return int(module.run(args) or 0)
     except ValueError as exc:
         return _fail(args.command, str(exc), 2)
     except OSError as exc:  # a path that cannot be read or written
         return _fail(args.command, _os_error(exc), 2)
-    except KeyboardInterrupt:
-        print(f"vpopt {args.command}: interrupted; completed work is saved", file=sys.stderr)
-        return 130
+    except KeyboardInterrupt as exc:
+        how = "terminated" if isinstance(exc, Terminated) else "interrupted"
+        print(f"vpopt {args.command}: {how}; completed work is saved", file=sys.stderr)
+        return 143 if isinstance(exc, Terminated) else 130
     except Exception as exc:  # noqa: BLE001 - one line, never a traceback (module doc)
         if os.environ.get("VPOPT_TRACEBACK"):
             raise

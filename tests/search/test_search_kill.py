@@ -2,11 +2,21 @@
 
 from __future__ import annotations
 
+import os
 import signal
 import time
 
 import pandas as pd
+import pytest
 from search_helpers import calls, popen_cli, run_cli, snapshot, sqlite_url, write_study
+
+
+def _alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    return True
 
 
 def _lines(path):
@@ -49,8 +59,12 @@ def test_sigkill_mid_trial_then_rerun(tmp_path):
     assert len(done) == len(set(done)) == 8  # no run computed twice, none lost
 
 
-def test_sigint_with_runs_in_worker_processes_exits_and_requeues(tmp_path):
-    """Ctrl-C while a trial's two seeds run in loky workers: exit 130 promptly, re-queue."""
+@pytest.mark.parametrize(("signum", "status", "word"), [
+    (signal.SIGINT, 130, "interrupted"), (signal.SIGTERM, 143, "terminated")])
+def test_interrupt_with_runs_in_worker_processes_exits_and_requeues(tmp_path, signum,
+                                                                     status, word):
+    """Ctrl-C or SIGTERM while a trial's two seeds run in loky workers: exit promptly
+    with 130 / 143, the interrupted viewpoint re-queued, the workers gone."""
     path = write_study(tmp_path, objective="vpopt.search.synthetic:sleepy_wrapped_peak",
                        n_trials=2, n_jobs=2, warm_start=False, confirm__n_candidates=0,
                        sampler__n_startup_trials=2)
@@ -62,10 +76,15 @@ def test_sigint_with_runs_in_worker_processes_exits_and_requeues(tmp_path):
     while time.monotonic() < deadline and len(_lines(log / "started.log")) < 2:
         time.sleep(0.05)
     assert len(_lines(log / "started.log")) == 2, proc.communicate(timeout=5)
-    proc.send_signal(signal.SIGINT)
+    workers = {int(line.split()[-1]) for line in _lines(log / "started.log")}
+    proc.send_signal(signum)
     _, stderr = proc.communicate(timeout=30)
-    assert proc.returncode == 130, stderr
-    assert "interrupted; completed work is saved" in stderr
+    assert proc.returncode == status, stderr
+    assert f"{word}; completed work is saved" in stderr
+    deadline = time.monotonic() + 10
+    while time.monotonic() < deadline and any(_alive(pid) for pid in workers):
+        time.sleep(0.05)
+    assert not any(_alive(pid) for pid in workers)  # no orphan left computing
     states = [t[1] for t in snapshot(sqlite_url(tmp_path), "synthetic")]
     assert states == ["FAIL", "WAITING"]  # the interrupted viewpoint is queued to go first
     assert calls(tmp_path) == []  # nothing half-done was recorded as computed
