@@ -45,6 +45,7 @@ from vpopt.stats import calibration as cal
 
 SIZES = (4, 8, 16)
 NULL_SIZES = (4, 8, 16)
+FLOOR_SIZES = (8, 16)
 POWER_CELLS = ((1.0, 4), (2.0, 4), (1.0, 8), (2.0, 8))
 FWER_SIZES = (2, 4, 8)
 NOMINAL = 0.95
@@ -150,6 +151,23 @@ def null_tables(args, gen) -> None:
     print(markdown(["procedure", "sims"] + [f"n={n}" for n in FWER_SIZES], rows))
 
 
+def floor_table(args, gen) -> None:
+    """The two-sample skewed cells beside their one-sample floor, on 4x the data sets."""
+    sims = 4 * args.sims
+    two = [cal.type_one_error("bootstrap-t", n, "lognormal-3x", n_sims=sims, alpha=ALPHA,
+                              n_resamples=args.resamples, rng=gen) for n in FLOOR_SIZES]
+    one = [cal.wider_sample_alone_error(n, n_sims=sims, alpha=ALPHA,
+                                        n_resamples=args.resamples, rng=gen)
+           for n in FLOOR_SIZES]
+    se = 100 * math.sqrt(ALPHA * (1 - ALPHA) / sims)
+    print(f"\n### The floor under lognormal-3x: the wider sample alone ({sims} data sets "
+          f"per cell, Monte Carlo SE {se:.1f} points)\n")
+    print(markdown(["test", "data"] + [f"n={n}" for n in FLOOR_SIZES], [
+        ["bootstrap-t (two-sample)", "lognormal-3x"] + [pct(c) for c in two],
+        ["bootstrap-t (one-sample, true mean)", "the sigma-0.75 sample alone"]
+        + [pct(c) for c in one]]))
+
+
 def seeds_table() -> None:
     rows = []
     # a is the better (less negative) viewpoint of each pair, smallest differences first
@@ -197,6 +215,7 @@ def main(argv: list[str] | None = None) -> int:
     measured = coverage_tables(args, gen)
     verified_table(measured)
     null_tables(args, gen)
+    floor_table(args, gen)
     seeds_table()
     # p(1-p) is the same for a 95% coverage and a 5% rejection rate.
     print(f"\nMonte Carlo SE with {args.sims} sims of a coverage near 95% (or a type-I "

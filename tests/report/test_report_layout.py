@@ -168,7 +168,8 @@ def test_study_report(tmp_path, monkeypatch):
     # The study records the same machine description as a grid, and every table states it.
     machine = json.loads((d / "best.json").read_text())["provenance"]["machine"]
     assert machine == {**machine_info(), "node": machine["node"]}
-    text = f"{machine['node']} ({machine['machine']}, {os.cpu_count()} CPUs, {machine['system']})"
+    text = (f"{machine['node']} ({machine['cpu']}, {machine['machine']}, {os.cpu_count()} "
+            f"CPUs, {machine['system']})")
     assert f"machine: {text}" in md and "? CPUs" not in md
     for name in ("viewpoints.csv", "comparisons.csv", "table3.csv", "agreement.csv"):
         table = pd.read_csv(d / name)

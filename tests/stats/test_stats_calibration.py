@@ -85,3 +85,12 @@ def test_mean_interval_targets_slow(n):
     logn = cal.mean_coverage("bootstrap-t", "lognormal", n, n_sims=2000, n_resamples=999,
                              rng=80 + n)
     assert abs(gauss - 0.95) <= 0.015 + 0.01 and logn >= 0.92 - 0.01
+
+
+def test_wider_sample_alone_is_the_floor_the_skewed_two_sample_cell_approaches():
+    # The one-sample test of a true mean on the skewed sample: too high at n = 8 (the
+    # sample misses the tail), at alpha with many runs.
+    small = cal.wider_sample_alone_error(8, n_sims=2000, n_resamples=299, rng=1)
+    large = cal.wider_sample_alone_error(32, n_sims=800, n_resamples=299, rng=1)
+    assert 0.055 <= small <= 0.10  # measured 0.057-0.070 over seeds 0-2 (SE 0.005)
+    assert abs(large - ALPHA) <= 0.02 and large < small

@@ -76,7 +76,8 @@ def grid_row(config: GridConfig, record: dict[str, Any], seed_index: int) -> dic
 def _old_rows(path: Path) -> dict[str, dict[str, Any]]:
     """Rows of an existing ``runs.csv`` by cache key (to keep them unchanged on re-runs).
 
-    A table written before runs had a ``status`` gets it from the run's record (``add``).
+    A table written before runs had a ``status`` gets it from the run's record (``add``);
+    one written before the ``compute`` column gets it blank (unknown, as it was).
     """
     if not path.exists():
         return {}
@@ -84,8 +85,9 @@ def _old_rows(path: Path) -> dict[str, dict[str, Any]]:
         old = pd.read_csv(path, dtype={"trial": "Int64"}, keep_default_na=True)
     except (pd.errors.EmptyDataError, pd.errors.ParserError):
         return {}
-    if "status" not in old.columns:
-        old["status"] = ""
+    for column in ("status", "compute"):
+        if column not in old.columns:
+            old[column] = ""
     if sorted(old.columns) != sorted(RUN_COLUMNS):
         return {}
     old = old[RUN_COLUMNS]

@@ -7,7 +7,9 @@ Optuna storage, a grid gets them from its runs; both turn them into rows here:
 - ``runs.csv``: one row per run (``RUN_COLUMNS``), ``stage`` = ``search``, ``confirm`` or
   ``grid``; ``status`` is the run's ``RunResult.status``: ``ok``, or ``collapsed`` (its VAE
   collapsed and it scores as image-blind; kept, never dropped). Records stored before
-  the status existed read as ``ok`` (:func:`run_status`);
+  the status existed read as ``ok`` (:func:`run_status`); ``compute`` is the device and
+  precision the run was computed with (``cpu/bf16``: a CPU with bf16 units; a study
+  resumed on another machine may mix them, ``vpopt.experiment.portable``);
 - ``curves.csv``: one row per logged reward (``CURVE_COLUMNS``), long format.
 
 :func:`write_run_tables` writes both atomically (``vpopt.atomic``), so a reader never sees
@@ -29,7 +31,8 @@ from vpopt.stats.frames import viewpoint_key
 
 RUN_COLUMNS = [
     "study", "stage", "trial", "candidate", "theta", "phi", "radius", "seed", "seed_index",
-    "score", "normalised_score", "status", "budget", "objective", "run_dir", "cache_key", "cached",
+    "score", "normalised_score", "status", "budget", "compute", "objective", "run_dir",
+    "cache_key", "cached",
     "wall_s", "worker", "datetime_complete",
 ]
 CURVE_COLUMNS = ["study", "stage", "trial", "theta", "phi", "radius", "seed", "generation",
@@ -57,6 +60,14 @@ def with_status(frame: pd.DataFrame) -> pd.DataFrame:
     return out
 
 
+def compute_label(record: dict[str, Any]) -> str:
+    """``"cpu/bf16"``: the device and precision a run was computed with (``""``: unknown)."""
+    compute = record.get("compute") or {}
+    if not compute.get("device"):
+        return ""
+    return f"{compute['device']}/{compute.get('precision', '?')}"
+
+
 def run_row(record: dict[str, Any], *, study: str, stage: str, trial: int | None = None,
             candidate: str = "", seed_index: int = -1, worker: str = "", when: str = "",
             objective: str = "") -> dict[str, Any]:
@@ -72,6 +83,7 @@ def run_row(record: dict[str, Any], *, study: str, stage: str, trial: int | None
         "seed": int(record["seed"]), "seed_index": seed_index, "score": record["score"],
         "normalised_score": record.get("normalised_score"), "status": run_status(record),
         "budget": (record.get("budget") or {}).get("name", ""),
+        "compute": compute_label(record),
         "objective": record.get("objective", objective), "run_dir": record.get("run_dir", ""),
         "cache_key": record.get("cache_key", ""), "cached": bool(record.get("cached", False)),
         "wall_s": record.get("wall_s"), "worker": worker, "datetime_complete": when,

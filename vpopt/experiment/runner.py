@@ -42,9 +42,24 @@ from vpopt.scene.viewpoint import Viewpoint
 Objective = Callable[..., RunResult]
 
 
+def cpu_model() -> str:
+    """The CPU's model name (``/proc/cpuinfo``; ``platform.processor()`` elsewhere)."""
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                return line.split(":", 1)[1].strip()
+    except OSError:
+        pass
+    return platform.processor()
+
+
 def machine_info() -> dict[str, Any]:
-    """This machine as a report states it: host, architecture, OS, CPU count, Python."""
-    return {"node": platform.node(), "machine": platform.machine(),
+    """This machine as a report states it: host, CPU, architecture, OS, CPU count, Python.
+
+    The CPU model matters: it decides what ``auto`` precision resolves to, and so which
+    numerics a run was computed with (``vpopt.experiment.portable``).
+    """
+    return {"node": platform.node(), "machine": platform.machine(), "cpu": cpu_model(),
             "system": f"{platform.system()} {platform.release()}",
             "cpu_count": os.cpu_count(), "python": platform.python_version()}
 
@@ -95,7 +110,8 @@ def run_one(ref: str, viewpoint: Viewpoint, seed: int, budget: Budget, runs_dir:
     """Evaluate one ``(viewpoint, seed)`` and return its JSON-clean record."""
     func = resolve_objective(ref)
     t0 = time.perf_counter()
-    result = func(viewpoint, int(seed), budget, Path(runs_dir), scene)
+    result = _finished_elsewhere(func, viewpoint, seed, budget, runs_dir, scene) \
+        or func(viewpoint, int(seed), budget, Path(runs_dir), scene)
     wall = time.perf_counter() - t0
     if not isinstance(result, RunResult):
         raise TypeError(f"objective {ref!r} returned {type(result).__name__}, not RunResult")
@@ -105,6 +121,18 @@ def run_one(ref: str, viewpoint: Viewpoint, seed: int, budget: Budget, runs_dir:
     record = jsonable(result.to_dict())
     record.update(wall_s=wall, pid=os.getpid())
     return record
+
+
+def _finished_elsewhere(func: Objective, viewpoint: Viewpoint, seed: int, budget: Budget,
+                        runs_dir: str, scene: SceneConfig | None) -> RunResult | None:
+    """The real objective's run finished under another ``auto`` resolution (portable.py)."""
+    from vpopt.objective.pipeline import evaluate
+
+    if func is not evaluate:
+        return None
+    from vpopt.experiment.portable import finished_run
+
+    return finished_run(viewpoint, int(seed), budget, runs_dir, scene)
 
 
 def safe_run(index: int, ref: str, viewpoint: Viewpoint, seed: int, budget: Budget,

@@ -40,6 +40,8 @@ class Provenance:
     machine: dict[str, Any] = field(default_factory=dict)
     versions: dict[str, str] = field(default_factory=dict)
     source: str = ""
+    #: ``"cpu/bf16" -> runs``: what the runs were computed with (empty: not recorded)
+    compute: dict[str, int] = field(default_factory=dict)
 
     def budget_text(self) -> str:
         """``"quick (40 generations, popsize 8, reward every 5)"`` or just the name."""
@@ -64,8 +66,17 @@ class Provenance:
         if not m:
             return "machine unknown"
         cpus = m.get("cpu_count")
-        return (f"{m.get('node', '?')} ({m.get('machine', '?')}, "
+        model = f"{m['cpu']}, " if m.get("cpu") else ""
+        return (f"{m.get('node', '?')} ({model}{m.get('machine', '?')}, "
                 f"{cpus if cpus else '?'} CPUs{', ' + m['system'] if m.get('system') else ''})")
+
+    def compute_text(self) -> str:
+        """``"cpu/bf16 (36 runs)"``; several entries say the numerics are mixed."""
+        parts = [f"{k} ({n} run{'s' if n != 1 else ''})" for k, n in self.compute.items()]
+        if len(parts) > 1:
+            return (", ".join(parts) + ": runs computed on machines with different "
+                    "numerics (a resumed study reuses finished runs from any machine)")
+        return ", ".join(parts)
 
     def versions_text(self) -> str:
         return ", ".join(f"{k} {self.versions[k]}" for k in KEY_PACKAGES if k in self.versions)
@@ -78,20 +89,32 @@ class Provenance:
 
     def footer(self, width: int = 150) -> str:
         """Two or three short lines for the bottom of a plot."""
-        text = (f"budget {self.budget} | {self.seeds_text()} | {self.machine_text()} | "
-                f"{self.versions_text()}")
+        compute = f" | compute {', '.join(self.compute)}" if self.compute else ""
+        text = (f"budget {self.budget} | {self.seeds_text()} | {self.machine_text()}"
+                f"{compute} | {self.versions_text()}")
         return "\n".join(textwrap.wrap(text, width))
 
     def lines(self) -> list[tuple[str, str]]:
         """``(label, text)`` pairs for a document's provenance section."""
+        compute = [("compute", self.compute_text())] if self.compute else []
         return [("budget", self.budget_text()), ("seeds", self.seeds_text()),
-                ("machine", self.machine_text()), ("versions", self.versions_text()),
-                ("source", self.source)]
+                ("machine", self.machine_text()), *compute,
+                ("versions", self.versions_text()), ("source", self.source)]
 
     def to_dict(self) -> dict[str, Any]:
         return {"budget": self.budget, "budget_detail": self.budget_detail,
                 "seeds": list(self.seeds), "seeds_per_viewpoint": self.seeds_per_viewpoint,
-                "machine": self.machine, "versions": self.versions, "source": self.source}
+                "machine": self.machine, "versions": self.versions, "source": self.source,
+                **({"compute": self.compute} if self.compute else {})}
+
+
+def _compute(runs: pd.DataFrame) -> dict[str, int]:
+    """Runs per compute label, most first (``{}`` for a runs table without the column)."""
+    if "compute" not in runs.columns:
+        return {}
+    labels = runs["compute"].astype("string").fillna("")
+    counts = labels[labels != ""].value_counts()
+    return {str(k): int(v) for k, v in sorted(counts.items(), key=lambda kv: (-kv[1], kv[0]))}
 
 
 def _per_viewpoint(runs: pd.DataFrame) -> str:
@@ -126,7 +149,8 @@ def from_grid(meta: dict[str, Any], runs: pd.DataFrame) -> Provenance:
         budget=str(budget.get("name", "?")), budget_detail=budget,
         seeds=tuple(int(s) for s in meta.get("seeds") or ()),
         seeds_per_viewpoint=_per_viewpoint(runs), machine=meta.get("machine") or {},
-        versions=meta.get("versions") or {}, source="grid.json (written by vpopt grid)")
+        versions=meta.get("versions") or {}, source="grid.json (written by vpopt grid)",
+        compute=_compute(runs))
 
 
 def from_study(best: dict[str, Any], runs: pd.DataFrame) -> Provenance:
@@ -144,7 +168,7 @@ def from_study(best: dict[str, Any], runs: pd.DataFrame) -> Provenance:
         budget=str(budget.get("name", "?")), budget_detail=budget,
         seeds=tuple(int(s) for s in prov.get("seeds") or ()),
         seeds_per_viewpoint=_per_viewpoint(runs), machine=machine, versions=versions,
-        source="best.json (written by vpopt study)")
+        source="best.json (written by vpopt study)", compute=_compute(runs))
 
 
 def from_runs(runs: pd.DataFrame) -> Provenance:
@@ -160,4 +184,4 @@ def from_runs(runs: pd.DataFrame) -> Provenance:
                "cpu_count": None}
     return Provenance(budget=", ".join(budgets) or "?", seeds=tuple(seeds),
                       seeds_per_viewpoint=_per_viewpoint(runs), machine=machine,
-                      versions=versions, source=source)
+                      versions=versions, source=source, compute=_compute(runs))

@@ -164,6 +164,23 @@ def type_one_error(test: str, n: int, scenario: str = "gaussian", n_sims: int = 
     return rejected / n_sims
 
 
+def wider_sample_alone_error(n: int, n_sims: int = 1000, alpha: float = 0.05,
+                             n_resamples: int = 999, rng: RngLike = None) -> float:
+    """Rejection rate of the hull bootstrap-t test of a true mean on one sample alone.
+
+    The sample is ``lognormal-3x``'s wider one (sigma 0.75) without its narrow partner:
+    as the spread ratio grows, the two-sample test of equal means becomes this test, so
+    its rate is the floor that ratio-3 cells approach (docs/statistics.md, "Not met").
+    """
+    gen = as_generator(rng)
+    rejected = 0
+    for m in _chunks(n_sims, n * n_resamples):
+        x = _lognormal((m, n), LOGNORMAL_SIGMA, gen)  # standardised: true mean 0
+        r = bootstrap_t(x, None, 1 - alpha, gen, n_resamples, rule="hull")
+        rejected += int(np.sum((r.low > 0) | (r.high < 0)))
+    return rejected / n_sims
+
+
 def measured_power(test: str, n: int, effect: float, n_sims: int = 1000,
                    alpha: float = 0.05, n_resamples: int = 999,
                    rng: RngLike = None) -> tuple[float, float]:
