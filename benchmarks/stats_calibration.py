@@ -34,6 +34,7 @@ import numpy as np
 import scipy
 import statsmodels
 
+from vpopt.experiment.runner import cpu_model
 from vpopt.stats import (
     COVERAGE_TOLERANCE,
     VERIFIED_MIN_N,
@@ -209,7 +210,8 @@ def main(argv: list[str] | None = None) -> int:
     print(f"`python -P benchmarks/stats_calibration.py --sims {args.sims} --resamples "
           f"{args.resamples} --power-sims {args.power_sims} --dunnett-sims {args.dunnett_sims} "
           f"--seed {args.seed}`  ")
-    print(f"machine: {platform.machine()}, {os.cpu_count()} CPU(s), {platform.system()}; "
+    print(f"machine: {cpu_model()}, {platform.machine()}, {os.cpu_count()} CPU(s), "
+          f"{platform.system()}; "
           f"Python {platform.python_version()}, numpy {np.__version__}, scipy "
           f"{scipy.__version__}, statsmodels {statsmodels.__version__}")
     measured = coverage_tables(args, gen)
