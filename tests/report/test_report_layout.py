@@ -204,3 +204,19 @@ def test_study_plane_shows_mean_and_uncertainty_and_views_name_the_baseline(tmp_
                for _, vp in targets)
     # distinct panels only: the same viewpoint under two names is one panel
     assert len({(round(vp.theta, 6), round(vp.phi, 6)) for _, vp in targets}) == len(targets)
+
+
+def test_provenance_says_when_runs_mix_numerics():
+    from vpopt.report.provenance import from_runs
+
+    runs = runs_table({(0.0, 30.0): -4.0, (45.0, 30.0): -4.2}, seeds=3)
+    runs["compute"] = ["cpu/bf16"] * 4 + ["cpu/fp32"] * 2
+    prov = from_runs(runs)
+    assert prov.compute == {"cpu/bf16": 4, "cpu/fp32": 2}
+    lines = dict(prov.lines())
+    assert lines["compute"].startswith("cpu/bf16 (4 runs), cpu/fp32 (2 runs): runs computed "
+                                       "on machines with different numerics")
+    assert "compute cpu/bf16, cpu/fp32" in prov.footer(400)
+    runs["compute"] = "cpu/fp32"
+    assert dict(from_runs(runs).lines())["compute"] == "cpu/fp32 (6 runs)"
+    assert "compute" not in dict(from_runs(runs.drop(columns="compute")).lines())
