@@ -125,10 +125,12 @@ def run_one(ref: str, viewpoint: Viewpoint, seed: int, budget: Budget, runs_dir:
 
 def _finished_elsewhere(func: Objective, viewpoint: Viewpoint, seed: int, budget: Budget,
                         runs_dir: str, scene: SceneConfig | None) -> RunResult | None:
-    """The real objective's run finished under another ``auto`` resolution (portable.py)."""
-    from vpopt.objective.pipeline import evaluate
+    """The real objective's run finished under another ``auto`` resolution (portable.py).
 
-    if func is not evaluate:
+    Recognised by name, so that other objectives (the synthetic ones) never import torch.
+    """
+    if (getattr(func, "__module__", ""), getattr(func, "__name__", "")) != (
+            "vpopt.objective.pipeline", "evaluate"):
         return None
     from vpopt.experiment.portable import finished_run
 
