@@ -47,6 +47,18 @@ def test_study_completes_and_writes_tables(finished):
     assert len(stats.summarize(runs)) >= 12
 
 
+def test_confirm_stage_shows_a_bar_over_its_new_runs(tmp_path, capsys):
+    path = write_study(tmp_path, n_trials=9)
+    run_study(load_study(path, {}), progress=True)
+    n_confirm = len(calls(tmp_path)) - 9 * 2  # what the search trials did not compute
+    err = capsys.readouterr().err
+    assert n_confirm > 0
+    assert "confirm synthetic: 100%" in err and f"{n_confirm}/{n_confirm}" in err
+    capsys.readouterr()
+    run_study(load_study(path, {}), progress=True)  # nothing left to run: no confirm bar
+    assert "confirm synthetic" not in capsys.readouterr().err
+
+
 def test_warm_start_runs_the_paper_grid_first(finished):
     tmp, _, result = finished
     trials = snapshot(sqlite_url(tmp), "synthetic")

@@ -29,6 +29,7 @@ from typing import Any
 import numpy as np
 import optuna
 from optuna.trial import TrialState
+from tqdm import tqdm
 
 from vpopt import stats
 from vpopt.atomic import write_json_atomic
@@ -82,21 +83,30 @@ def _known_runs(study: optuna.Study) -> dict[tuple[Viewpoint, int], dict[str, An
 
 
 def confirm_runs(study: optuna.Study, config: StudyConfig, targets: list[tuple[str, Viewpoint]],
-                 seeds: list[int]) -> dict[str, list[float]]:
-    """Scores of each ``(label, viewpoint)`` on ``seeds``, running only what is missing."""
+                 seeds: list[int], *, progress: bool = False) -> dict[str, list[float]]:
+    """Scores of each ``(label, viewpoint)`` on ``seeds``, running only what is missing.
+
+    ``progress`` shows a bar (with ETA) over the missing runs, advanced batch by batch,
+    each batch stored before the next starts.
+    """
     known = _known_runs(study)
     todo = [(label, vp, s) for label, vp in targets for s in seeds
             if (vp, s) not in known]
     batch = max(1, config.n_jobs if config.n_jobs > 0 else os.cpu_count() or 1)
-    for start in range(0, len(todo), batch):
-        chunk = todo[start:start + batch]
-        records = run_many(config.objective, [(vp, s) for _, vp, s in chunk], config.budget,
-                           config.runs_dir, config.scene, config.n_jobs)
-        now = dt.datetime.now(dt.UTC).isoformat()
-        for (label, vp, s), rec in zip(chunk, records, strict=True):
-            study.set_user_attr(confirm_key(vp, s), {
-                "candidate": label, "record": rec, "worker": worker_info(), "datetime": now})
-            known[(vp, s)] = rec
+    bar = tqdm(total=len(todo), desc=f"confirm {config.name}", unit="run", file=sys.stderr,
+               disable=not progress or not todo, dynamic_ncols=True)
+    with bar:
+        for start in range(0, len(todo), batch):
+            chunk = todo[start:start + batch]
+            records = run_many(config.objective, [(vp, s) for _, vp, s in chunk],
+                               config.budget, config.runs_dir, config.scene, config.n_jobs)
+            now = dt.datetime.now(dt.UTC).isoformat()
+            for (label, vp, s), rec in zip(chunk, records, strict=True):
+                study.set_user_attr(confirm_key(vp, s), {
+                    "candidate": label, "record": rec, "worker": worker_info(),
+                    "datetime": now})
+                known[(vp, s)] = rec
+            bar.update(len(chunk))
     return {label: [float(known[(vp, s)]["score"]) for s in seeds]
             for label, vp in targets}
 
@@ -151,7 +161,7 @@ def provenance(config: StudyConfig, study: optuna.Study, storage_url: str) -> di
 
 
 def finalize(study: optuna.Study, config: StudyConfig, storage_url: str,
-             seeds: list[int]) -> dict[str, Any]:
+             seeds: list[int], *, progress: bool = False) -> dict[str, Any]:
     """Recommend, confirm and write ``best.json``; the report as a dict."""
     points, values, trials = _complete(study, config)
     if not len(values):
@@ -172,7 +182,8 @@ def finalize(study: optuna.Study, config: StudyConfig, storage_url: str,
         report["baseline"] = {"label": f"paper-{base[0]}", "paper_point": base[0],
                               "viewpoint": base[1].to_dict(), "posterior_mean": base[2]}
     if cfg.n_candidates > 0:
-        _confirm(study, config, seeds[:cfg.seeds], labelled, described, base, report)
+        _confirm(study, config, seeds[:cfg.seeds], labelled, described, base, report,
+                 progress)
         _decide(config, report, seeds[:cfg.seeds])
     else:
         report["recommendation"] = {
@@ -190,11 +201,12 @@ def finalize(study: optuna.Study, config: StudyConfig, storage_url: str,
 
 def _confirm(study: optuna.Study, config: StudyConfig, seeds: list[int],
              labelled: list[tuple[str, Candidate]], described: list[dict[str, Any]],
-             base: tuple[str, Viewpoint, float | None] | None, report: dict[str, Any]) -> None:
+             base: tuple[str, Viewpoint, float | None] | None, report: dict[str, Any],
+             progress: bool) -> None:
     targets = [(label, _vp(c)) for label, c in labelled]
     if base is not None:
         targets.append((f"paper-{base[0]}", base[1]))
-    scores = confirm_runs(study, config, targets, seeds)
+    scores = confirm_runs(study, config, targets, seeds, progress=progress)
     base_scores = scores[f"paper-{base[0]}"] if base is not None else None
     for (label, c), entry in zip(labelled, described, strict=True):
         same = base is not None and _vp(c) == base[1]

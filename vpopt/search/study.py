@@ -159,7 +159,7 @@ def _run(config: StudyConfig, handle: StorageHandle, sampler: optuna.samplers.Ba
         n_trials=config.n_trials, finished=finished, report_dir=config.report_dir,
         runs_csv=runs_csv, curves_csv=curves_csv, recovered=recovered, note=loop.note)
     if finished and counts[TrialState.RUNNING] == 0:
-        result.report = finalize(study, config, handle.masked_url, seeds)
+        result.report = finalize(study, config, handle.masked_url, seeds, progress=progress)
         result.best_json = config.report_dir / "best.json"
         write_tables(study, config.report_dir)  # now with the confirm runs
     elif finished:
