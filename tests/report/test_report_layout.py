@@ -217,6 +217,10 @@ def test_provenance_says_when_runs_mix_numerics():
     assert lines["compute"].startswith("cpu/bf16 (4 runs), cpu/fp32 (2 runs): runs computed "
                                        "on machines with different numerics")
     assert "compute cpu/bf16, cpu/fp32" in prov.footer(400)
+    # the one machine recorded wrote the file; the stamp under every table must not
+    # credit it with every run
+    assert prov.stamp().endswith("and machines with other numerics (cpu/bf16, cpu/fp32).")
     runs["compute"] = "cpu/fp32"
     assert dict(from_runs(runs).lines())["compute"] == "cpu/fp32 (6 runs)"
+    assert "other numerics" not in from_runs(runs).stamp()
     assert "compute" not in dict(from_runs(runs.drop(columns="compute")).lines())

@@ -67,8 +67,11 @@ class Provenance:
             return "machine unknown"
         cpus = m.get("cpu_count")
         model = f"{m['cpu']}, " if m.get("cpu") else ""
-        return (f"{m.get('node', '?')} ({model}{m.get('machine', '?')}, "
+        text = (f"{m.get('node', '?')} ({model}{m.get('machine', '?')}, "
                 f"{cpus if cpus else '?'} CPUs{', ' + m['system'] if m.get('system') else ''})")
+        if len(self.compute) > 1:  # the recorded machine is only the one that wrote the file
+            text += f" and machines with other numerics ({', '.join(self.compute)})"
+        return text
 
     def compute_text(self) -> str:
         """``"cpu/bf16 (36 runs)"``; several entries say the numerics are mixed."""
