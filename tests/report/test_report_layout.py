@@ -190,6 +190,12 @@ def test_study_plane_shows_mean_and_uncertainty_and_views_name_the_baseline(tmp_
     surface = posterior_surface(data, data.runs)
     assert surface is not None and np.nanmin(surface.sd) >= 0
     assert np.nanmax(surface.sd) > np.nanmin(surface.sd)  # far from trials it is unsure
+    # A last-bit change of the inputs, as another CPU's code paths give, leaves the drawn
+    # surface (and so a committed plot's bytes) alone.
+    nudged = data.runs.assign(score=np.nextafter(data.runs["score"].to_numpy(float), 0.0))
+    again = posterior_surface(data, nudged)
+    for old, new in ((surface.mean, again.mean), (surface.sd, again.sd)):
+        assert np.array_equal(old, new, equal_nan=True)
     fig = plane_figure(a, data.provenance, surface, (10.0, 40.0, 1.6))
     panels = [ax for ax in fig.axes if ax.get_label() != "<colorbar>"]
     assert len(panels) == 2  # posterior mean above, its sd below

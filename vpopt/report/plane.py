@@ -18,6 +18,12 @@ import pandas as pd
 from vpopt.report.data import ReportData
 
 PAN_STEP, TILT_STEPS = 2.0, 60
+#: The drawn surface is rounded to this many decimals (score units). The GP's predictions
+#: differ in the last few bits between CPUs (measured: at most 4e-15 between this
+#: machine's AVX-512 and its AVX2/Haswell code paths), and the contour lines the SVG
+#: stores moved with them, so a committed study plot would not rebuild byte for byte on
+#: another machine. 1e-6 is far below what a plot can show.
+SURFACE_DECIMALS = 6
 
 
 @dataclass
@@ -78,7 +84,7 @@ def posterior_surface(data: ReportData, runs: pd.DataFrame) -> Surface | None:
     radius = float(np.median(points[:, 2]))
     mesh = np.column_stack([tt.ravel(), pp.ravel(), np.full(tt.size, radius)])
     model = SphereGP(zone, random_state=0).fit(points, values)
-    mean, sd = model.predict(mesh)
+    mean, sd = (np.round(a, SURFACE_DECIMALS) for a in model.predict(mesh))
     inside = np.array([zone.to_pan(t) is not None for t in mesh[:, 0]])
     mean = np.where(inside, mean, np.nan).reshape(tt.shape)
     sd = np.where(inside, sd, np.nan).reshape(tt.shape)
