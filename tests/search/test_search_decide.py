@@ -48,7 +48,20 @@ def test_the_baseline_wins_when_its_confirmed_mean_is_best():
     assert decision["verdict"] == "baseline" and decision["label"] == "paper-x"
     text = _words(decision, {**cands, "paper-x": base[1]}, "paper-x")
     assert text.startswith("viewpoint paper-x (θ = paper-x) has the best confirmed mean")
+    assert decision["significant"] and "is worse by -" in text
     assert as_good_as_best({**cands, "paper-x": base[1]}, SEEDS)["members"] == ["paper-x"]
+
+
+def test_a_baseline_ahead_by_noise_says_it_is_not_distinguishable():
+    cands = {"near": _scores(60.0, 25.0)}
+    base = ("paper-x", _scores(61.0, 26.0))  # 1 degree away: ahead by seed noise only
+    decision = decide(cands, base, SEEDS)
+    assert float(sum(base[1])) > float(sum(cands["near"]))
+    assert decision["verdict"] == "baseline" and not decision["significant"]
+    text = _words(decision, {**cands, "paper-x": base[1]}, "paper-x")
+    assert text.startswith("viewpoint paper-x (θ = paper-x) has the best confirmed mean")
+    assert "It is not distinguishable from the candidates" in text
+    assert f"could detect is {decision['min_detectable']:.3f}" in text
 
 
 def test_a_tie_keeps_the_baseline_and_says_what_could_be_detected():

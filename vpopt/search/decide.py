@@ -20,7 +20,8 @@ run on the same seeds, so comparisons are paired by seed):
     - ``candidate``: the candidate with the best confirmed mean beats the baseline
       (higher mean, adjusted p < alpha). The answer is that candidate.
     - ``baseline``: the baseline's confirmed mean is the best of all. The answer is the
-      baseline.
+      baseline; the statement says whether its lead over the best candidate is
+      significant and, where it is not, the smallest difference the seeds could detect.
     - ``tie``: a candidate has the higher mean but no candidate is distinguishable from
       the baseline. The answer is the baseline: nothing confirmed beats the paper's
       viewpoint, so the study does not replace it. The statement gives the smallest
@@ -117,13 +118,14 @@ def decide(candidates: dict[str, list[float]], baseline: tuple[str, list[float]]
     adjusted = dict(zip(tested, stats.adjust(raw, "holm", alpha), strict=True)) if raw else {}
     out = {"comparison": comps.get(top), "p_adjusted": adjusted.get(top),
            "n_tested": len(tested), "correction": "holm"}
+    mdd = (out["comparison"] or {}).get("min_detectable_difference")
+    out["min_detectable"] = float(mdd) if mdd is not None else None
+    out["significant"] = adjusted.get(top, 1.0) < alpha
     if top is None or means[top] <= float(np.mean(base)):
         return {"label": name, "verdict": "baseline", **out}
-    if adjusted.get(top, 1.0) < alpha:
+    if out["significant"]:
         return {"label": top, "verdict": "candidate", **out}
-    mdd = (out["comparison"] or {}).get("min_detectable_difference")
-    return {"label": name, "verdict": "tie", **out,
-            "min_detectable": float(mdd) if mdd is not None else None}
+    return {"label": name, "verdict": "tie", **out}
 
 
 def _iv(iv: dict[str, Any]) -> str:
@@ -157,12 +159,21 @@ def statement(decision: dict[str, Any], where: dict[str, str],
     if verdict == "candidate":
         return (f"{where[label]} ({label}) beats {baseline_name} by {vs}; its {mean}.")
     if verdict == "baseline":
-        tail = f" The best candidate, {where[top]}, differs by {vs}." if comp else ""
-        return f"{baseline_name} ({where[label]}) has the best {mean}.{tail}"
-    mdd = decision.get("min_detectable")
-    detect = (f"; the smallest difference these seeds could detect is {mdd:.3f} "
-              f"({POWER:.0%} power, {comp['test']} test, alpha {comp['alpha']:g})"
-              if mdd is not None else "")
+        head = f"{baseline_name} ({where[label]}) has the best {mean}."
+        if not comp:
+            return head
+        if decision.get("significant"):
+            return f"{head} The best candidate, {where[top]}, is worse by {vs}."
+        return (f"{head} It is not distinguishable from the candidates at this budget and "
+                f"seed count{_detectable(decision, comp)}: the best candidate, {where[top]}, "
+                f"differs by {vs}.")
     return (f"No candidate is distinguishable from {baseline_name} at this budget and "
-            f"seed count{detect}. The best candidate, {where[top]}, differs by {vs}. "
-            f"The answer stays {baseline_name} ({where[label]}), {mean}.")
+            f"seed count{_detectable(decision, comp)}. The best candidate, {where[top]}, "
+            f"differs by {vs}. The answer stays {baseline_name} ({where[label]}), {mean}.")
+
+
+def _detectable(decision: dict[str, Any], comp: dict[str, Any]) -> str:
+    mdd = decision.get("min_detectable")
+    return (f"; the smallest difference these seeds could detect is {mdd:.3f} "
+            f"({POWER:.0%} power, {comp['test']} test, alpha {comp['alpha']:g})"
+            if mdd is not None else "")
