@@ -164,7 +164,16 @@ def test_study_report(tmp_path, monkeypatch):
     assert "optuna-dashboard sqlite:///reports/synthetic/study.db" in md
     assert "The study recommends" in md
     comps = pd.read_csv(d / "comparisons.csv")
-    assert {"grid", "study"} <= set(comps["family"])
+    assert {"grid", "confirm"} <= set(comps["family"])
+    # the confirm family is the decision's own comparisons: each confirmed candidate
+    # against the baseline, paired on the confirm seeds
+    best = json.loads((d / "best.json").read_text())
+    confirm = comps[comps["family"] == "confirm"]
+    expected = [c["confirm"]["comparison"]["difference"]["estimate"] for c in best["candidates"]
+                if c["confirm"].get("comparison")]
+    assert len(confirm) == len(expected) >= 1 and set(confirm["test"]) == {"paired"}
+    assert np.allclose(sorted(confirm["difference_estimate"]), sorted(expected))
+    assert confirm["question"].str.contains("vs the baseline, paper viewpoint").all()
     # The study records the same machine description as a grid, and every table states it.
     machine = json.loads((d / "best.json").read_text())["provenance"]["machine"]
     assert machine == {**machine_info(), "node": machine["node"]}
@@ -175,6 +184,18 @@ def test_study_report(tmp_path, monkeypatch):
         table = pd.read_csv(d / name)
         assert set(table["machine"]) == {text} and set(table["budget"]) == {"smoke"}, name
     assert (d / "plots" / "plane.png").exists() and (d / "plots" / "plane.svg").exists()
+
+
+def test_study_without_confirm_compares_its_top_viewpoints_with_the_paper(tmp_path,
+                                                                         monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    study = REPO / "tests" / "search" / "synthetic.toml"
+    assert main(["study", str(study), "--no-progress", "--n-trials", "10", "--confirm", "0"]) == 0
+    assert main(["report", "reports/synthetic", "--no-renders"]) == 0
+    comps = pd.read_csv(tmp_path / "reports" / "synthetic" / "comparisons.csv")
+    study_rows = comps[comps["family"] == "study"]
+    assert "confirm" not in set(comps["family"]) and len(study_rows) >= 1
+    assert study_rows["question"].str.contains(" vs paper viewpoint ").all()
 
 
 def test_study_plane_shows_mean_and_uncertainty_and_views_name_the_baseline(tmp_path,

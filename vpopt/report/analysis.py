@@ -13,8 +13,11 @@ All estimates come from :mod:`vpopt.stats`:
   (``family``), with a ``question`` per row and a seeds-needed power note; the test is
   ``StatsSpec.test`` (the stats default, bootstrap-t, unless the grid file names another).
   Grid family (a grid, or the paper's six points inside a study): tilt pairs at each pan
-  and pan pairs at each tilt, the tests the paper's discussion rests on. Study family:
-  the top viewpoints against the best of the paper's viewpoints.
+  and pan pairs at each tilt, the tests the paper's discussion rests on. A study with a
+  confirm stage: the confirm family, each confirmed candidate against the baseline on
+  the confirm seeds with the paired default test (the comparisons its decision rests
+  on). A study without one: the study family, the top viewpoints against the best of
+  the paper's viewpoints.
 - ``cells``: the grid laid out as Table III (tilt down, pan across), the better tilt of
   each pan column marked, the paper's value beside each cell.
 - ``claims``: :func:`vpopt.report.paper.agreement`.
@@ -39,6 +42,7 @@ and a fresh ``vpopt.stats`` call with ``rng=spec.rng()`` reproduces any of them.
 
 from __future__ import annotations
 
+import dataclasses
 import itertools
 import math
 from dataclasses import dataclass, field
@@ -210,6 +214,40 @@ def study_pairs(viewpoints: pd.DataFrame) -> list[tuple[str, str, str]]:
             for r in others.itertuples()]
 
 
+def _key_at(viewpoints: pd.DataFrame, vp: dict[str, Any]) -> str | None:
+    hit = viewpoints[np.isclose(viewpoints["theta"] % 360.0, float(vp["theta"]) % 360.0)
+                     & np.isclose(viewpoints["phi"], float(vp["phi"]))]
+    return str(hit["key"].iloc[0]) if len(hit) else None
+
+
+def confirm_pairs(data: ReportData, viewpoints: pd.DataFrame) -> list[tuple[str, str, str]]:
+    """Each confirmed candidate of ``best.json`` against its confirmed baseline."""
+    best = data.best or {}
+    base = best.get("baseline") or {}
+    base_key = _key_at(viewpoints, base["viewpoint"]) if base.get("confirm") else None
+    if base_key is None:
+        return []
+    pairs = []
+    for c in best.get("candidates") or []:
+        key = _key_at(viewpoints, c["viewpoint"]) if c.get("confirm") else None
+        if key is not None and key != base_key:
+            pairs.append((key, base_key, f"{c['label']} ({key}) vs the baseline, paper "
+                                         f"viewpoint {base['paper_point']} ({base_key})"))
+    return pairs
+
+
+def _study_family(data: ReportData, runs: pd.DataFrame, viewpoints: pd.DataFrame,
+                  spec: StatsSpec, notes: list[str]) -> pd.DataFrame | None:
+    confirmed = confirm_pairs(data, viewpoints)
+    if not confirmed:
+        return _family(runs, study_pairs(viewpoints), "study", spec, notes)
+    # the confirm runs share their seeds: the paired test, as the study's decision used
+    paired = dataclasses.replace(spec, test=stats.DEFAULT_PAIRED_TEST)
+    seeds = set.intersection(*(set(runs.loc[runs["key"] == k, "seed"])
+                               for pair in confirmed for k in pair[:2]))
+    return _family(runs[runs["seed"].isin(seeds)], confirmed, "confirm", paired, notes)
+
+
 def _family(runs: pd.DataFrame, pairs: list[tuple[str, str, str]], family: str,
             spec: StatsSpec, notes: list[str]) -> pd.DataFrame | None:
     if not pairs:
@@ -238,7 +276,7 @@ def analyse(data: ReportData, spec: StatsSpec | None = None) -> Analysis:
     if not cells.empty:
         families.append(_family(runs, grid_pairs(cells), "grid", spec, notes))
     if data.kind == "study":
-        families.append(_family(runs, study_pairs(viewpoints), "study", spec, notes))
+        families.append(_study_family(data, runs, viewpoints, spec, notes))
     found = [f for f in families if f is not None]
     comparisons = pd.concat(found, ignore_index=True) if found else pd.DataFrame()
     claims = (agreement(cells, comparisons[comparisons["family"] == "grid"]

@@ -61,6 +61,8 @@ def grid_verdict(comparisons: pd.DataFrame) -> dict[str, Any] | None:
 
 
 def members_text(best: dict[str, Any]) -> str:
-    names = ", ".join(m["key"] for m in best["members"])
+    names = ", ".join(m["key"] if m["key"].startswith("theta=") else
+                      f"{m['key']} (θ={m['theta']:.1f}° φ={m['phi']:.1f}°)"
+                      for m in best["members"])
     return (f"As good as the best ({best['method']}; from the {best['source']}): "
             f"{names}.")

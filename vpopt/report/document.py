@@ -60,8 +60,14 @@ def _provenance(data: ReportData) -> Section:
 def _headline(data: ReportData, a: Analysis) -> Section:
     blocks: list[Block] = []
     best, verdict = a.best, grid_verdict(a.comparisons)
+    rec = (data.best or {}).get("recommendation")
+    if rec:  # a study's answer first; its grid points are one part of its runs
+        blocks.append(("p", _recommendation(rec)))
     if verdict is not None and verdict["significant"] == 0:
-        blocks.append(("p", f"The grid cannot tell its viewpoints apart: none of its "
+        whose = ("The paper's six viewpoints cannot be told apart in this study's runs: "
+                 "none of their" if data.kind == "study" else
+                 "The grid cannot tell its viewpoints apart: none of its")
+        blocks.append(("p", f"{whose} "
                             f"{verdict['n']} pairwise comparisons is significant "
                             f"({a.spec.test} test, {a.spec.correction}-corrected, alpha "
                             f"{verdict['alpha']:g}). The smallest "
@@ -73,19 +79,19 @@ def _headline(data: ReportData, a: Analysis) -> Section:
         blocks.append(("p", f"Highest mean score: {best['key']}{label}, "
                             f"{T.interval(best['estimate'], best['low'], best['high'])} over "
                             f"{int(best['n'])} run(s) [{best['method']}]."))
-    rec = (data.best or {}).get("recommendation")
-    if rec:
-        vp = rec["viewpoint"]
-        words = rec.get("statement") or (
-            f"posterior mean {rec['posterior_mean']:.3f} ± {rec['posterior_sd']:.3f}")
-        blocks.append(("p", f"The study recommends θ={vp['theta']:.1f}° φ={vp['phi']:.1f}° "
-                            f"(radius {vp['radius']:g} m; {rec.get('verdict', 'model')}): "
-                            f"{words}"))
     if a.best_set:
         blocks.append(("p", members_text(a.best_set)))
     n_runs, n_vp = len(a.runs), len(a.viewpoints)
     blocks.append(("p", f"{n_runs} runs at {n_vp} viewpoints ({data.kind})."))
     return Section("Result", blocks)
+
+
+def _recommendation(rec: dict[str, Any]) -> str:
+    vp = rec["viewpoint"]
+    words = rec.get("statement") or (
+        f"posterior mean {rec['posterior_mean']:.3f} ± {rec['posterior_sd']:.3f}")
+    return (f"The study recommends θ={vp['theta']:.1f}° φ={vp['phi']:.1f}° "
+            f"(radius {vp['radius']:g} m; {rec.get('verdict', 'model')}): {words}")
 
 
 def _table3(a: Analysis) -> list[Section]:
