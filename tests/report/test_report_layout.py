@@ -227,6 +227,7 @@ def test_study_plane_shows_mean_and_uncertainty_and_views_name_the_baseline(tmp_
     labels = "\n".join(label for label, _ in targets)
     base = data.best["baseline"]["viewpoint"]
     assert "the study's baseline" in labels and "paper's best (Table III)" in labels
+    assert "the model's argmax" in labels
     assert any(abs(vp.theta - base["theta"] % 360) < 1e-9 and abs(vp.phi - base["phi"]) < 1e-9
                for _, vp in targets)
     # distinct panels only: the same viewpoint under two names is one panel

@@ -36,7 +36,8 @@ PLOT_CAPTIONS = {
                   "generation (cf. the paper's Fig. 7).",
     "curves_theta": "Pans compared at each tilt (cf. Fig. 8).",
     "curves_phi": "Tilts compared at each pan (cf. Fig. 9).",
-    "views": "Rendered camera views: the recommended viewpoint and the paper's best.",
+    "views": ("Rendered camera views: ours (a grid's best mean; a study's recommendation, "
+              "its baseline and its model's argmax) and the paper's best."),
 }
 
 

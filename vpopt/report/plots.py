@@ -287,7 +287,8 @@ def _study_baseline(data: ReportData) -> Viewpoint | None:
 
 
 def view_targets(data: ReportData, a: Analysis) -> list[tuple[str, Viewpoint]]:
-    """``(label, viewpoint)``: the recommended, a study's baseline and the paper's best.
+    """``(label, viewpoint)``: the recommended, a study's baseline and its model's argmax
+    (the search's pick before confirmation), and the paper's best.
 
     One panel per distinct viewpoint: when the answer is the baseline, or the baseline is
     the paper's best, their labels are joined on one panel.
@@ -308,6 +309,10 @@ def view_targets(data: ReportData, a: Analysis) -> list[tuple[str, Viewpoint]]:
     baseline = _study_baseline(data) if rec is not None else None
     if baseline is not None:
         targets.append(("the study's baseline", baseline))
+    argmax = ((data.best or {}).get("model_argmax") or {}).get("viewpoint")
+    if rec is not None and argmax:  # what the search pointed to, before confirmation
+        targets.append(("the model's argmax", Viewpoint(
+            float(argmax["theta"]), float(argmax["phi"]), float(argmax.get("radius", radius)))))
     targets.append(("paper's best (Table III)", Viewpoint(PAPER_BEST[0], PAPER_BEST[1],
                                                           ours.radius)))
     panels: list[tuple[list[str], Viewpoint]] = []
