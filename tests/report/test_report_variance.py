@@ -61,6 +61,24 @@ def test_summary_groups_runs_by_viewpoint_key():
     assert variance_summary(runs.iloc[:0], 0.95, 0.05) is None
 
 
+def test_unequal_seed_sets_are_compared_on_the_shared_seeds():
+    # no viewpoint effect at all, but seeds differ in difficulty, and three viewpoints
+    # (a study's confirmed ones) ran six more, easier seeds than the other ten
+    offset = {1: 0.0, 2: -1.0, **{s: 1.5 for s in range(3, 9)}}
+    rng = np.random.default_rng(3)
+    plan = [(f"v{i}", [1, 2]) for i in range(10)] + [(f"c{i}", range(1, 9)) for i in range(3)]
+    runs = pd.DataFrame([(k, s, offset[s] + rng.normal(0, 0.3)) for k, seeds in plan
+                         for s in seeds], columns=["key", "seed", "score"])
+    got = variance_summary(runs, 0.95, 0.05)
+    shared = runs[runs["seed"].isin([1, 2])]
+    f = sps.f_oneway(*[g["score"].to_numpy() for _, g in shared.groupby("key")])
+    assert got["f"] == pytest.approx(f.statistic) and got["unshared_runs_left_out"] == 18
+    assert "18 runs on other seeds are left out" in variance_text(got)
+    every = sps.f_oneway(*[g["score"].to_numpy() for _, g in runs.groupby("key")])
+    assert every.pvalue < 0.05 <= got["p_value"]  # the seed sets alone looked like an effect
+    assert "unshared_runs_left_out" not in variance_summary(shared, 0.95, 0.05)
+
+
 def test_report_has_the_section_and_exports_it(tmp_path):
     if not (TABLE3_QUICK / "runs.csv").exists():
         pytest.skip("the committed table3-quick reproduction is not there")
@@ -70,7 +88,9 @@ def test_report_has_the_section_and_exports_it(tmp_path):
     md = (d / "summary.md").read_text()
     section = md.split("## Variance explained by the viewpoint", 1)[1].split("\n## ", 1)[0]
     share = json.loads((d / "viewpoints.json").read_text())["variance_share"]
-    runs = pd.read_csv(d / "runs.csv")
+    runs = pd.read_csv(d / "runs.csv")  # one run is missing: on the 3 seeds all six share
+    shared = set.intersection(*(set(g["seed"]) for _, g in runs.groupby(["theta", "phi"])))
+    runs = runs[runs["seed"].isin(shared)]
     f, p = sps.f_oneway(*[g["score"].to_numpy() for _, g in runs.groupby(["theta", "phi"])])
     assert share["f"] == pytest.approx(f) and share["p_value"] == pytest.approx(p)
     assert f"p = {share['p_value']:.3g}" in section

@@ -2,7 +2,8 @@
 
 :func:`variance_summary` is the one-way random-effects ANOVA of
 :func:`vpopt.stats.variance.variance_share` over the viewpoints with at least two runs
-(ICC(1) with its interval, the F test that every viewpoint has the same mean), plus the
+(ICC(1) with its interval, the F test that every viewpoint has the same mean) on the
+seeds they all share, plus the
 smallest difference between two viewpoints that a two-sided two-sample t test detects
 with 80% power at the smallest seed count of those viewpoints and the within-viewpoint
 (seed) sd. The signal benchmark (``benchmarks/bench_signal.py``) and every report use it,
@@ -44,13 +45,39 @@ def share_of(groups: Mapping[str, Sequence[float]], confidence: float = 0.95,
             "mde_alpha": alpha}
 
 
+def shared_seed_runs(runs: pd.DataFrame) -> tuple[pd.DataFrame, int]:
+    """The runs on the seeds every viewpoint with >= 2 runs shares, and how many were left.
+
+    Seeds differ in difficulty: every viewpoint shares a seed's data and initial
+    weights. A study's confirmed viewpoints have 8 seeds where its other trials have 2,
+    so over all runs the viewpoints also differ by *which* seeds they ran (measured in
+    reports/sphere-standard: its second seed averages -8.33 over 33 viewpoints, the six
+    confirm-only seeds -6.8 to -7.7), and the F test would count that as a viewpoint
+    effect. Unchanged when every viewpoint has the same seeds, has no ``seed`` column,
+    or fewer than two seeds are shared.
+    """
+    if "seed" not in runs.columns:
+        return runs, 0
+    sets = [set(g["seed"]) for _, g in runs.groupby("key") if len(g) >= 2]
+    common = set.intersection(*sets) if len(sets) >= 2 else set()
+    if len(common) < 2 or all(s == common for s in sets):
+        return runs, 0
+    kept = runs[runs["seed"].isin(common)]
+    return kept, len(runs) - len(kept)
+
+
 def variance_summary(runs: pd.DataFrame, confidence: float, alpha: float
                      ) -> dict[str, Any] | None:
-    """:func:`share_of` over a report's runs (columns ``key``, ``score``)."""
+    """:func:`share_of` over a report's runs (columns ``key``, ``score``, ``seed``) on
+    the seeds the viewpoints share (:func:`shared_seed_runs`)."""
     if runs.empty:
         return None
-    groups = {k: g["score"].to_numpy(float).tolist() for k, g in runs.groupby("key")}
-    return share_of(groups, confidence, alpha)
+    kept, dropped = shared_seed_runs(runs)
+    groups = {k: g["score"].to_numpy(float).tolist() for k, g in kept.groupby("key")}
+    out = share_of(groups, confidence, alpha)
+    if out is not None and dropped:
+        out["unshared_runs_left_out"] = dropped
+    return out
 
 
 def variance_text(v: Mapping[str, Any]) -> str:
@@ -72,4 +99,8 @@ def variance_text(v: Mapping[str, Any]) -> str:
         tail = (f" The viewpoints differ by more than seed noise (sd {v['within_sd']:.3f} "
                 f"within a viewpoint; the viewpoint effect's estimated sd is "
                 f"{v['between_sd']:.3f}).")
+    if v.get("unshared_runs_left_out"):
+        tail += (f" Computed on the seeds every viewpoint shares; {v['unshared_runs_left_out']}"
+                 " runs on other seeds are left out, because seeds differ in difficulty and "
+                 "unequal seed sets would count that as a viewpoint effect.")
     return head + tail
