@@ -52,7 +52,7 @@ import numpy as np
 import pandas as pd
 
 from vpopt import stats
-from vpopt.report.data import ReportData, analysis_curves, analysis_runs
+from vpopt.report.data import ReportData, analysis_curves, analysis_runs, shared_seeds
 from vpopt.report.paper import agreement, paper_value
 from vpopt.report.variance import variance_summary
 from vpopt.stats import StatsSpec
@@ -215,9 +215,8 @@ def study_pairs(viewpoints: pd.DataFrame) -> list[tuple[str, str, str]]:
 
 
 def _key_at(viewpoints: pd.DataFrame, vp: dict[str, Any]) -> str | None:
-    hit = viewpoints[np.isclose(viewpoints["theta"] % 360.0, float(vp["theta"]) % 360.0)
-                     & np.isclose(viewpoints["phi"], float(vp["phi"]))]
-    return str(hit["key"].iloc[0]) if len(hit) else None
+    key = stats.viewpoint_key(vp["theta"], vp["phi"])
+    return key if key in set(viewpoints["key"]) else None
 
 
 def confirm_pairs(data: ReportData, viewpoints: pd.DataFrame) -> list[tuple[str, str, str]]:
@@ -243,8 +242,7 @@ def _study_family(data: ReportData, runs: pd.DataFrame, viewpoints: pd.DataFrame
         return _family(runs, study_pairs(viewpoints), "study", spec, notes)
     # the confirm runs share their seeds: the paired test, as the study's decision used
     paired = dataclasses.replace(spec, test=stats.DEFAULT_PAIRED_TEST)
-    seeds = set.intersection(*(set(runs.loc[runs["key"] == k, "seed"])
-                               for pair in confirmed for k in pair[:2]))
+    seeds = shared_seeds(runs, {k for pair in confirmed for k in pair[:2]})
     return _family(runs[runs["seed"].isin(seeds)], confirmed, "confirm", paired, notes)
 
 

@@ -17,6 +17,7 @@ import numpy as np
 import pandas as pd
 
 from vpopt import stats
+from vpopt.report.data import shared_seeds
 from vpopt.search.decide import as_good_as_best
 
 
@@ -32,7 +33,7 @@ def best_set(data: Any, runs: pd.DataFrame, viewpoints: pd.DataFrame, alpha: flo
     if len(rated) < 2 or runs.empty:
         return None
     groups = {k: g for k, g in runs[runs["key"].isin(set(rated["key"]))].groupby("key")}
-    common = sorted(set.intersection(*(set(g["seed"]) for g in groups.values())))
+    common = sorted(shared_seeds(runs, groups))
     paired = len(common) >= 2
     scores = {k: (g.set_index("seed").loc[common, "score"] if paired else g["score"])
               .to_numpy(float).tolist() for k, g in groups.items()}

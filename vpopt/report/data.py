@@ -10,6 +10,7 @@ the runs table into the one-row-per-(viewpoint, seed) frame the statistics need.
 from __future__ import annotations
 
 import json
+from collections.abc import Iterable
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -103,6 +104,12 @@ def load_report(directory: str | Path) -> ReportData:
     name = str((grid_meta or {}).get("name") or (best or {}).get("study") or directory.name)
     return ReportData(directory, name, kind, runs, curves, grid_meta, best,
                       db if db.exists() else None, prov)
+
+
+def shared_seeds(runs: pd.DataFrame, keys: Iterable[str]) -> set[Any]:
+    """The seeds every viewpoint ``key`` of ``keys`` ran (columns ``key``, ``seed``)."""
+    sets = [set(runs.loc[runs["key"] == k, "seed"]) for k in keys]
+    return set.intersection(*sets) if sets else set()
 
 
 def analysis_runs(runs: pd.DataFrame) -> tuple[pd.DataFrame, list[str]]:
