@@ -108,3 +108,43 @@ def test_one_seed_per_trial_finishes_and_says_why_there_is_no_map(tmp_path):
     best = _best(tmp_path, seeds_per_trial=1, confirm__delta=50.0)
     assert "worse_region" not in best
     assert "two or more seeds" in best["worse_region_note"]
+
+
+
+def _race_on(tmp_path, scores, n_jobs):
+    """run_race over three contestants whose run of seed ``s`` scores ``scores[i][s]``, in
+    batches of ``n_jobs``: ``(selection, table, batches run, runs ahead)``."""
+    from vpopt.scene.viewpoint import Viewpoint
+    from vpopt.search import race
+
+    config = load_study(write_study(tmp_path / f"n{n_jobs}", n_jobs=n_jobs,
+                                    confirm__first_stage=4, confirm__max_seeds=30), {})
+    targets = [(f"c{i}", Viewpoint(theta=10.0 * i, phi=30.0)) for i in range(3)]
+    index = {vp: i for i, (_, vp) in enumerate(targets)}
+    made, seeds, known = [], list(range(30)), {}
+
+    def run_batch(chunk):
+        assert len(chunk) <= n_jobs
+        made.append([(index[vp], s) for _, vp, s in chunk])
+        return [{"score": float(scores[index[vp]][s])} for _, vp, s in chunk]
+
+    sel, table = race.run_race(config, targets, seeds, known, run_batch, 1.0)
+    return sel, table, made, race.ahead_count(targets, table, seeds, known)
+
+
+def test_the_race_fills_idle_processes_ahead_without_changing_its_decision(tmp_path):
+    import numpy as np
+
+    # three close contestants: all three survive stage after stage (26 of them)
+    scores = np.random.default_rng(3).normal([[0.0], [-0.2], [-0.4]], 1.0, size=(3, 30))
+    sel1, table1, made1, ahead1 = _race_on(tmp_path, scores, 1)
+    sel2, table2, made2, ahead2 = _race_on(tmp_path, scores, 2)
+    assert sel1.eliminated_at[2] > 20  # three survivors for many stages
+    assert (sel1, table1) == (sel2, table2)  # run ahead or not, the same decision
+    runs1 = [r for b in made1 for r in b]
+    runs2 = [r for b in made2 for r in b]
+    assert ahead1 == 0 and len(runs1) == sum(map(len, table1))
+    assert len(set(runs2)) == len(runs2)  # no run twice
+    assert len(runs2) == sum(map(len, table2)) + ahead2  # every extra run counted
+    # three survivors and two processes, yet no batch ran one seed but perhaps the last
+    assert all(len(b) == 2 for b in made2[:-1])

@@ -54,8 +54,14 @@ def selection_table(best: dict[str, Any] | None) -> T.Table | None:
         ["contestant", "viewpoint", "seeds", "mean score", "fate"], rows,
         caption=(f"Confirm stage, select rule: {sel['procedure']}, {delta_text(sel)}, "
                  f"alpha {s['alpha']:g}, first stage {s['n0']} seeds, at most "
-                 f"{s['max_seeds']}; {sel['seeds_run']} runs in all"),
+                 f"{s['max_seeds']}; {sel['seeds_run']} runs in all{_ahead(sel)}"),
         align="llrrl")
+
+
+def _ahead(sel: dict[str, Any]) -> str:
+    n = int(sel.get("seeds_run_ahead") or 0)
+    return (f", and {n} run ahead on an otherwise idle process that no decision used"
+            if n else "")
 
 
 def equivalence_text(best_set: dict[str, Any] | None) -> str | None:

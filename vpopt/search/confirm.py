@@ -304,7 +304,8 @@ def _select(study: optuna.Study, config: StudyConfig, seeds: list[int],
     if base is not None:
         report["baseline"]["confirm"] = _statistics(
             config, base_scores, None, ("", ""), seeds[:len(base_scores)], False)
-    report["selection"] = race.record(sel, targets, table, seeds, delta_info)
+    report["selection"] = race.record(sel, targets, table, seeds, delta_info,
+                                      race.ahead_count(targets, table, seeds, known))
     _decide_select(config, report, sel, targets, table, seeds, delta_info["delta"])
 
 

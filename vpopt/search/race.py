@@ -71,6 +71,35 @@ def _prefix(known: dict[tuple[Viewpoint, int], dict], vp: Viewpoint, seeds: list
     return out
 
 
+def _with_lookahead(targets: Targets, sel: stats.Selection, table: list[list[float]],
+                    seeds: list[int], known: dict[tuple[Viewpoint, int], dict], batch: int
+                    ) -> list[tuple[str, Viewpoint, int]]:
+    """The runs the race asks for, then the survivors' next seeds up to a full batch.
+
+    With 3 survivors and 2 processes the last batch of a stage would run one seed and
+    leave a process idle; it runs a survivor's next seed instead, which the next stage
+    needs unless that survivor is eliminated first. ``select`` replays the table's
+    prefix, so a seed run ahead never changes a decision, whatever ``n_jobs`` is; it
+    only spends compute that was idle anyway (``record`` counts the runs no decision
+    used as ``seeds_run_ahead``).
+    """
+    todo = [(label, vp, seeds[j]) for i, (label, vp) in enumerate(targets)
+            if i in sel.survivors for j in range(len(table[i]), sel.next_n)
+            if (vp, seeds[j]) not in known]
+    spare = (-len(todo)) % batch
+    if spare and sel.next_n < len(seeds):
+        todo += [(label, vp, seeds[sel.next_n]) for i, (label, vp) in enumerate(targets)
+                 if i in sel.survivors and (vp, seeds[sel.next_n]) not in known][:spare]
+    return todo
+
+
+def ahead_count(targets: Targets, table: list[list[float]], seeds: list[int],
+                known: dict[tuple[Viewpoint, int], dict]) -> int:
+    """Stored runs of the contestants on seeds past the prefix the race used."""
+    return sum(1 for i, (_, vp) in enumerate(targets) for s in seeds[len(table[i]):]
+               if (vp, s) in known)
+
+
 def run_race(config: StudyConfig, targets: Targets, seeds: list[int],
              known: dict[tuple[Viewpoint, int], dict], run_batch: RunBatch, delta: float, *,
              progress: bool = False) -> tuple[stats.Selection, list[list[float]]]:
@@ -93,9 +122,7 @@ def run_race(config: StudyConfig, targets: Targets, seeds: list[int],
             bar.set_postfix(survivors=len(sel.survivors), seeds=sel.stage, refresh=True)
             if sel.done:
                 return sel, table
-            todo = [(label, vp, seeds[j]) for i, (label, vp) in enumerate(targets)
-                    if i in sel.survivors for j in range(len(table[i]), sel.next_n)
-                    if (vp, seeds[j]) not in known]
+            todo = _with_lookahead(targets, sel, table, seeds, known, batch)
             bar.total = (bar.n + len(todo)) if bar.total is None else bar.total + len(todo)
             for start in range(0, len(todo), batch):
                 chunk = todo[start:start + batch]
@@ -148,7 +175,7 @@ def detectable_difference(sel: stats.Selection, table: list[list[float]], test: 
 
 
 def record(sel: stats.Selection, targets: Targets, table: list[list[float]],
-           seeds: list[int], delta_info: dict[str, Any]) -> dict[str, Any]:
+           seeds: list[int], delta_info: dict[str, Any], ahead: int = 0) -> dict[str, Any]:
     """``best.json``'s ``selection``: the rule, δ, every contestant's seeds and fate."""
     contestants = []
     for i, (label, vp) in enumerate(targets):
@@ -161,4 +188,4 @@ def record(sel: stats.Selection, targets: Targets, table: list[list[float]],
     return {"rule": "select", "procedure": "Kim & Nelson (2001) fully sequential, "
             f"variance {sel.variance}", **delta_info, "selection": sel.to_dict(),
             "contestants": contestants,
-            "seeds_run": sum(len(t) for t in table)}
+            "seeds_run": sum(len(t) for t in table), "seeds_run_ahead": ahead}
