@@ -262,3 +262,17 @@ def test_tiny_study_still_reports(tmp_path, baseline):
     assert report["baseline"]["paper_point"] == ("a" if baseline == "best-grid" else "c")
     assert report["model_argmax"]["nearest_trial_distance_deg"] == pytest.approx(0, abs=1e-6)
     assert len(report["recommendation"]["confirm"]["scores"]) == 2
+
+
+def test_compute_s_keeps_a_runs_cost_when_another_study_reads_it_from_the_cache(tmp_path):
+    """``runs.csv``'s compute_s is what the run cost when computed, not the cache read."""
+    first = pd.read_csv(_run(write_study(tmp_path, confirm__n_candidates=0),
+                             n_trials=3).runs_csv)
+    assert not first.cached.any() and (first.compute_s > 0).all()
+    other = write_study(tmp_path, "other.toml", name="other", confirm__n_candidates=0)
+    again = pd.read_csv(_run(other, n_trials=3).runs_csv)
+    assert again.cached.all()  # the same seeds and viewpoints: every run from the cache
+    cols = ["theta", "phi", "seed"]
+    merged = first.merge(again, on=cols, suffixes=("_first", "_again"))
+    assert len(merged) == len(first)
+    assert (merged.compute_s_first == merged.compute_s_again).all()

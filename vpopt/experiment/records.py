@@ -9,7 +9,10 @@ Optuna storage, a grid gets them from its runs; both turn them into rows here:
   collapsed and it scores as image-blind; kept, never dropped). Records stored before
   the status existed read as ``ok`` (:func:`run_status`); ``compute`` is the device and
   precision the run was computed with (``cpu/bf16``: a CPU with bf16 units; a study
-  resumed on another machine may mix them, ``vpopt.experiment.portable``);
+  resumed on another machine may mix them, ``vpopt.objective.cache``); ``wall_s`` is
+  what this call took (a fraction of a second when the run came from the cache) and
+  ``compute_s`` what the run cost when it was computed (:func:`compute_seconds`), so a
+  study's compute is ``runs.csv``'s ``compute_s`` summed, whatever was reused;
 - ``curves.csv``: one row per logged reward (``CURVE_COLUMNS``), long format.
 
 :func:`write_run_tables` writes both atomically (``vpopt.atomic``), so a reader never sees
@@ -33,7 +36,7 @@ RUN_COLUMNS = [
     "study", "stage", "trial", "candidate", "theta", "phi", "radius", "seed", "seed_index",
     "score", "normalised_score", "status", "budget", "compute", "objective", "run_dir",
     "cache_key", "cached",
-    "wall_s", "worker", "datetime_complete",
+    "wall_s", "compute_s", "worker", "datetime_complete",
 ]
 CURVE_COLUMNS = ["study", "stage", "trial", "theta", "phi", "radius", "seed", "generation",
                  "reward"]
@@ -68,6 +71,18 @@ def compute_label(record: dict[str, Any]) -> str:
     return f"{compute['device']}/{compute.get('precision', '?')}"
 
 
+def compute_seconds(record: dict[str, Any]) -> float:
+    """A run's compute seconds, as its objective timed it (kept when served from a
+    cache): ``timings.total`` if given, else the sum of its stages' timings (the world
+    model's ``data``, ``vae``, ...; the pixel probe's ``simulate_s``, ...), else the
+    wall seconds of the call."""
+    timings = record.get("timings") or {}
+    if "total" in timings:
+        return float(timings["total"])
+    stages = [float(v) for v in timings.values() if isinstance(v, int | float)]
+    return float(sum(stages)) if stages else float(record.get("wall_s") or 0.0)
+
+
 def run_row(record: dict[str, Any], *, study: str, stage: str, trial: int | None = None,
             candidate: str = "", seed_index: int = -1, worker: str = "", when: str = "",
             objective: str = "") -> dict[str, Any]:
@@ -86,7 +101,8 @@ def run_row(record: dict[str, Any], *, study: str, stage: str, trial: int | None
         "compute": compute_label(record),
         "objective": record.get("objective", objective), "run_dir": record.get("run_dir", ""),
         "cache_key": record.get("cache_key", ""), "cached": bool(record.get("cached", False)),
-        "wall_s": record.get("wall_s"), "worker": worker, "datetime_complete": when,
+        "wall_s": record.get("wall_s"), "compute_s": compute_seconds(record),
+        "worker": worker, "datetime_complete": when,
     }
 
 

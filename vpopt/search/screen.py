@@ -35,7 +35,7 @@ import pandas as pd
 from tqdm import tqdm
 
 from vpopt.experiment.files import seed_list
-from vpopt.experiment.records import write_csv
+from vpopt.experiment.records import compute_seconds, write_csv
 from vpopt.experiment.runner import run_many
 from vpopt.objective.base import FunctionObjective, Objective, resolve_objective
 from vpopt.scene.viewpoint import Viewpoint
@@ -143,18 +143,6 @@ class ScreenTable:
                          "compute_s": compute_seconds(rec), "cached": bool(rec.get("cached")),
                          "objective": rec.get("objective", "")})
         return pd.DataFrame(rows, columns=SCREEN_COLUMNS)
-
-
-def compute_seconds(record: dict[str, Any]) -> float:
-    """A run's compute seconds, as its objective timed it (kept when served from a
-    cache): ``timings.total`` if given, else the sum of its stages' timings (the world
-    model's ``data``, ``vae``, ...; the pixel probe's ``simulate_s``, ...), else the
-    wall seconds of the call."""
-    timings = record.get("timings") or {}
-    if "total" in timings:
-        return float(timings["total"])
-    stages = [float(v) for v in timings.values() if isinstance(v, int | float)]
-    return float(sum(stages)) if stages else float(record.get("wall_s") or 0.0)
 
 
 def load_table(study: optuna.Study, config: StudyConfig) -> ScreenTable:
