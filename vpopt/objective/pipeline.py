@@ -86,22 +86,26 @@ def run_dir_for(viewpoint: Viewpoint, seed: int, budget: Budget, scene: SceneCon
     return Path(runs_dir) / run_key(run_payload(viewpoint, seed, budget, scene))
 
 
-def _streams(seed: int) -> dict[str, np.random.SeedSequence]:
+def streams(seed: int) -> dict[str, np.random.SeedSequence]:
+    """A run's independent random streams (``data``, ``split``, ``vae``, ``mdrnn``,
+    ``cma``, ...), spawned from ``seed``: each stage owns one, so a stage's randomness
+    never depends on how much an earlier stage drew. ``ValueError`` for a bad seed."""
     if isinstance(seed, bool) or not isinstance(seed, int | np.integer) or seed < 0:
         raise ValueError(f"seed must be a non-negative integer, got {seed!r}")
     return dict(zip(_STREAMS, np.random.SeedSequence(int(seed)).spawn(len(_STREAMS)), strict=True))
 
 
-def _int_seed(ss: np.random.SeedSequence) -> int:
+def int_seed(ss: np.random.SeedSequence) -> int:
+    """A 32-bit integer seed drawn from ``ss`` (for torch and other integer-seeded code)."""
     return int(ss.generate_state(1, np.uint32)[0])
 
 
 def _attempt_seed(ss: np.random.SeedSequence, attempt: int) -> int:
     """Attempt 0 uses ``ss`` itself; a retry ``k`` a child keyed ``(k,)``: all derived."""
     if attempt == 0:
-        return _int_seed(ss)
+        return int_seed(ss)
     child = np.random.SeedSequence(ss.entropy, spawn_key=(*ss.spawn_key, attempt))
-    return _int_seed(child)
+    return int_seed(child)
 
 
 class WorldModelObjective(Objective):
@@ -133,7 +137,7 @@ class WorldModelObjective(Objective):
         import torch
         from threadpoolctl import threadpool_limits
 
-        _streams(seed)  # a bad seed fails before any lookup
+        streams(seed)  # a bad seed fails before any lookup
         done = self.finished(spec, viewpoint, seed)
         if done is not None:
             return done
@@ -198,11 +202,13 @@ class WorldModel:
 
 
 def world_model(viewpoint: Viewpoint, seed: int, budget: Budget, scene: SceneConfig,
-                run_dir: Path, bars: Bars) -> WorldModel:
+                run_dir: Path, bars: Bars, *, with_mdrnn: bool = True) -> WorldModel:
     """Rollouts, their split, the VAE (the recorded retry rule), its latents and probe, and
     the MDN-RNN of one run: every stage before the controller, each from the seed's own
-    stream. The cheaper fidelities reuse it; so do the benchmarks."""
-    ss = _streams(seed)
+    stream. The cheaper fidelities reuse it (the latent probe stops before the MDN-RNN,
+    ``with_mdrnn=False``: the stages before it do not depend on it); so do the
+    benchmarks."""
+    ss = streams(seed)
     data, t_data = stages.data_stage(run_dir, viewpoint, scene, budget, ss["data"], bars)
     train_idx, held_idx = split_rollouts(data["corners"], budget.heldout_fraction,
                                          np.random.default_rng(ss["split"]))
@@ -213,8 +219,10 @@ def world_model(viewpoint: Viewpoint, seed: int, budget: Budget, scene: SceneCon
         return wm
     wm.latents = stages.latents(vae, data["frames"], budget)
     wm.probe = stages.probe(wm.latents, data, train_idx, held_idx, budget)
+    if not with_mdrnn:
+        return wm
     wm.mdrnn, wm.mdrnn_meta = stages.mdrnn_stage(run_dir, wm.latents, data, train_idx,
-                                                 held_idx, budget, _int_seed(ss["mdrnn"]),
+                                                 held_idx, budget, int_seed(ss["mdrnn"]),
                                                  bars)
     return wm
 
@@ -232,7 +240,7 @@ def _compute(viewpoint: Viewpoint, seed: int, budget: Budget, scene: SceneConfig
                          status="collapsed", timings={"data": wm.data_seconds},
                          controller={"vae_collapses": wm.collapses}, **common)
     state, work = stages.controller_stage(run_dir, viewpoint, scene, wm.vae, wm.mdrnn, budget,
-                                          _streams(seed)["cma"], bars, wm.latents, wm.data)
+                                          streams(seed)["cma"], bars, wm.latents, wm.data)
     score = top_quartile_mean([r for _, r in state.curve])
     return RunResult(
         score=score, curve=list(state.curve), probe=wm.probe,

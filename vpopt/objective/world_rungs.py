@@ -2,7 +2,7 @@
 reward-model controller before CMA-ES.
 
 Both run the pipeline's own stages (:mod:`vpopt.objective.stages`), in the order and with
-the random streams of ``vpopt.objective.pipeline._compute``, so for a ``(viewpoint, seed,
+the random streams of ``vpopt.objective.pipeline.world_model``, so for a ``(viewpoint, seed,
 budget)`` they train exactly the world model the world-model objective trains:
 
 1. ``data.npz``: ``budget.rollouts`` random rollouts rendered from the view;
@@ -47,7 +47,6 @@ from vpopt.objective import pipeline, stages
 from vpopt.objective.base import RunSpec
 from vpopt.objective.budget import Budget
 from vpopt.objective.cache import admitted, load_json, run_key, save_json
-from vpopt.objective.data import split_rollouts
 from vpopt.objective.progress import Bars
 from vpopt.objective.references import normalise, references
 from vpopt.objective.result import RunResult, package_versions
@@ -86,29 +85,21 @@ def finished(spec: RunSpec, viewpoint: Viewpoint, seed: int, budget: Budget, sho
 
 
 def world_model(run_dir: Path, viewpoint: Viewpoint, seed: int, budget: Budget,
-                scene: SceneConfig, with_mdrnn: bool, bars: Bars) -> dict:
-    """The pipeline's stages up to the VAE (and the MDN-RNN if ``with_mdrnn``), cached in
-    ``run_dir``: ``{"data", "train_idx", "held_idx", "vae" (None if collapsed),
-    "collapses", "latents", "mdrnn", "timings"}``."""
-    ss = pipeline._streams(seed)
-    data, t_data = stages.data_stage(run_dir, viewpoint, scene, budget, ss["data"], bars)
-    train_idx, held_idx = split_rollouts(data["corners"], budget.heldout_fraction,
-                                         np.random.default_rng(ss["split"]))
-    vae, vae_meta, collapses = pipeline._train_vae_with_retries(
-        run_dir, data, train_idx, held_idx, budget, ss["vae"], bars)
-    wm = {"data": data, "train_idx": train_idx, "held_idx": held_idx, "vae": vae,
-          "collapses": collapses, "latents": None, "mdrnn": None,
-          "timings": {"data": t_data,
-                      "vae": vae_meta.get("seconds", sum(c["seconds"] for c in collapses))}}
-    if vae is None:
-        return wm
-    wm["latents"] = stages.latents(vae, data["frames"], budget)
-    if with_mdrnn:
-        wm["mdrnn"], meta = stages.mdrnn_stage(run_dir, wm["latents"], data, train_idx,
-                                               held_idx, budget,
-                                               pipeline._int_seed(ss["mdrnn"]), bars)
-        wm["timings"]["mdrnn"] = meta["seconds"]
-    return wm
+                scene: SceneConfig, with_mdrnn: bool, bars: Bars) -> pipeline.WorldModel:
+    """The pipeline's own stages up to the VAE (and the MDN-RNN if ``with_mdrnn``),
+    cached in ``run_dir``: ``pipeline.world_model``, the function the world-model
+    objective runs, so the rungs cannot drift from it."""
+    return pipeline.world_model(viewpoint, seed, budget, scene, run_dir, bars,
+                                with_mdrnn=with_mdrnn)
+
+
+def stage_seconds(wm: pipeline.WorldModel) -> dict[str, float]:
+    """The world model's stage seconds (a VAE that collapsed every time: its attempts')."""
+    out = {"data": wm.data_seconds,
+           "vae": wm.vae_meta.get("seconds", sum(c["seconds"] for c in wm.collapses))}
+    if wm.mdrnn is not None:
+        out["mdrnn"] = wm.mdrnn_meta["seconds"]
+    return out
 
 
 def latent_regression(z: np.ndarray, data: dict, train_idx: np.ndarray,
@@ -142,44 +133,43 @@ def _common(viewpoint: Viewpoint, seed: int, budget: Budget, scene: SceneConfig,
             "run_dir": str(run_dir), "compute": payload["compute"], "objective": name}
 
 
-def latent_probe_result(wm: dict, common: dict, budget: Budget) -> RunResult:
+def latent_probe_result(wm: pipeline.WorldModel, common: dict) -> RunResult:
     """The latent probe's ``RunResult`` from a trained world model (see the module doc);
     ``probe`` also holds the pipeline's own probe (target corner accuracy, tip R^2)."""
     start = time.perf_counter()
-    reg = latent_regression(wm["latents"], wm["data"], wm["train_idx"], wm["held_idx"])
-    status, probe = ("collapsed", {}) if wm["vae"] is None else ("ok", stages.probe(
-        wm["latents"], wm["data"], wm["train_idx"], wm["held_idx"], budget))
+    reg = latent_regression(wm.latents, wm.data, wm.train_idx, wm.held_idx)
+    status, probe = ("collapsed", {}) if wm.vae is None else ("ok", wm.probe)
     refs = {"blind": -reg["blind_rmse"], "oracle": 0.0}
     return RunResult(score=-reg["rmse"], curve=[], references=refs,
                      normalised_score=normalise(-reg["rmse"], refs), status=status,
-                     probe={**probe, **reg}, controller={"vae_collapses": wm["collapses"]},
-                     timings={**wm["timings"], "probe": time.perf_counter() - start},
+                     probe={**probe, **reg}, controller={"vae_collapses": wm.collapses},
+                     timings={**stage_seconds(wm), "probe": time.perf_counter() - start},
                      **common)
 
 
-def reward_model_result(wm: dict, common: dict, viewpoint: Viewpoint, budget: Budget,
+def reward_model_result(wm: pipeline.WorldModel, common: dict, viewpoint: Viewpoint, budget: Budget,
                         scene: SceneConfig, runs_dir: Path) -> RunResult:
     """The reward-model controller's ``RunResult`` (see the module doc)."""
     from vpopt.objective.lockstep import PopulationEvaluator
 
     refs = references(scene, budget, runs_dir, pipeline.VERSION)
-    record: dict = {"kind": "reward_model", "vae_collapses": wm["collapses"]}
-    if wm["vae"] is None:
+    record: dict = {"kind": "reward_model", "vae_collapses": wm.collapses}
+    if wm.vae is None:
         return RunResult(score=refs["blind"], curve=[], references=refs, normalised_score=0.0,
-                         status="collapsed", controller=record, timings=wm["timings"],
+                         status="collapsed", controller=record, timings=stage_seconds(wm),
                          **common)
     start = time.perf_counter()
-    with PopulationEvaluator(viewpoint, scene, wm["vae"], wm["mdrnn"].cell(),
+    with PopulationEvaluator(viewpoint, scene, wm.vae, wm.mdrnn.cell(),
                              list(range(scene.n_targets)), budget.popsize,
                              device=budget.device, precision=budget.precision) as ev:
-        _, init = stages.reward_model_start(wm["mdrnn"], wm["latents"], wm["data"], scene,
+        _, init = stages.reward_model_start(wm.mdrnn, wm.latents, wm.data, scene,
                                             budget, ev.evaluate)
         frames = ev.frames_run
     score = float(max(init["totals"]))
     record.update(init=init, frames=int(frames))
     return RunResult(score=score, curve=[(0, score)], references=refs,
                      normalised_score=normalise(score, refs), controller=record,
-                     timings={**wm["timings"], "start": time.perf_counter() - start},
+                     timings={**stage_seconds(wm), "start": time.perf_counter() - start},
                      **common)
 
 
@@ -193,7 +183,7 @@ def evaluate(spec: RunSpec, viewpoint: Viewpoint, seed: int, budget: Budget, sho
     if short not in ("latent_probe", "reward_model"):
         raise ValueError(f"unknown world-model rung {short!r}; allowed: latent_probe, "
                          "reward_model")
-    pipeline._streams(seed)  # a bad seed fails before any lookup
+    pipeline.streams(seed)  # a bad seed fails before any lookup
     done = finished(spec, viewpoint, seed, budget, short, name, version)
     if done is not None:
         return done
@@ -208,7 +198,7 @@ def evaluate(spec: RunSpec, viewpoint: Viewpoint, seed: int, budget: Budget, sho
         wm = world_model(run_dir, viewpoint, seed, budget, spec.scene,
                          short == "reward_model", bars)
         if short == "latent_probe":
-            result = latent_probe_result(wm, common, budget)
+            result = latent_probe_result(wm, common)
         else:
             result = reward_model_result(wm, common, viewpoint, budget, spec.scene,
                                          Path(spec.runs_dir))
@@ -221,7 +211,7 @@ def controller_stream(seed: int, controller: int) -> np.random.SeedSequence:
     """The CMA-ES stream of controller seed ``controller`` on ``seed``'s world model:
     the pipeline's own for 0 (so 0 reproduces the world-model objective's run), else a
     child of it keyed ``(controller,)``."""
-    ss = pipeline._streams(seed)["cma"]
+    ss = pipeline.streams(seed)["cma"]
     if controller == 0:
         return ss
     return np.random.SeedSequence(ss.entropy, spawn_key=(*ss.spawn_key, int(controller)))
@@ -251,13 +241,13 @@ def nested_run(spec: RunSpec, viewpoint: Viewpoint, seed: int, controller: int,
     start = time.perf_counter()
     with threadpool_limits(limits=1):
         wm = world_model(run_dir, viewpoint, seed, budget, spec.scene, True, bars)
-        if wm["vae"] is None:
+        if wm.vae is None:
             score, status = references(spec.scene, budget, Path(spec.runs_dir),
                                        pipeline.VERSION)["blind"], "collapsed"
         else:
             state, _ = stages.controller_stage(
-                out_dir, viewpoint, spec.scene, wm["vae"], wm["mdrnn"], budget,
-                controller_stream(seed, controller), bars, wm["latents"], wm["data"])
+                out_dir, viewpoint, spec.scene, wm.vae, wm.mdrnn, budget,
+                controller_stream(seed, controller), bars, wm.latents, wm.data)
             score, status = top_quartile_mean([r for _, r in state.curve]), "ok"
     record = {"score": float(score), "status": status, "run_dir": str(out_dir),
               "seconds": time.perf_counter() - start, "compute": payload["compute"]}
