@@ -79,3 +79,26 @@ def test_a_real_study_runs_on_the_second_robot(tmp_path):
     best = json.loads(result.best_json.read_text())
     assert result.n_complete == 2
     assert best["provenance"]["config"]["scene"]["robot"] == "franka_panda"
+
+
+STUDY_FILES = sorted((ROOT / "studies").glob("*.toml"))
+
+
+@pytest.mark.parametrize("path", STUDY_FILES, ids=[p.stem for p in STUDY_FILES])
+def test_every_shipped_study_and_grid_file_loads(path):
+    """A shipped file that no longer loads would fail only when someone runs it."""
+    import os
+    import tomllib
+
+    from vpopt.experiment.grid_config import load_grid
+
+    here = os.getcwd()
+    os.chdir(ROOT)  # the files name their scenes and runs relative to the repository
+    try:
+        is_grid = "grid" in tomllib.loads(path.read_text())
+        config = load_grid(path) if is_grid else load_study(path, {})
+    finally:
+        os.chdir(here)
+    assert config.name == path.stem
+    if "occluded" in path.stem:
+        assert [o.name for o in config.scene.obstacles] == ["panel"]
