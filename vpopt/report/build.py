@@ -8,7 +8,7 @@ once (:func:`~vpopt.report.analysis.analyse`), draw the plots (PNG and SVG under
 md       ``summary.md`` (links ``plots/*.png``)
 html     ``summary.html`` (self-contained: plots embedded as base64 PNG)
 csv      ``viewpoints.csv``, ``comparisons.csv`` (+ ``table3.csv``, ``agreement.csv``)
-json     ``viewpoints.json``
+json     ``viewpoints.json`` (+ ``known_truth.json``: :mod:`~vpopt.report.known_truth`)
 tex      ``table.tex``
 =======  ==========================================================================
 
@@ -58,6 +58,7 @@ class ReportFiles:
 def make_plots(data: ReportData, a: Analysis, renders: bool = True) -> tuple[dict, list]:
     """Draw and save every plot; ``({name: [png, svg]}, notes)``."""
     from vpopt.report import plots
+    from vpopt.report.known_truth import report_truth
     from vpopt.report.plane import posterior_surface, recommendation
 
     notes: list[str] = []
@@ -68,7 +69,8 @@ def make_plots(data: ReportData, a: Analysis, renders: bool = True) -> tuple[dic
         notes.append(f"no posterior surface: {type(exc).__name__}: {exc}")
         surface = None
     figures: dict[str, Any] = {
-        "plane": lambda: plots.plane_figure(a, prov, surface, recommendation(data)),
+        "plane": lambda: plots.plane_figure(a, prov, surface, recommendation(data),
+                                            report_truth(data)),
         "forest": lambda: plots.forest_figure(a, prov),
         "curves_all": lambda: plots.curves_all_figure(a, prov),
         "curves_theta": lambda: plots.curves_theta_figure(a, prov),
@@ -105,6 +107,7 @@ def build_report(directory: str | Path, formats: tuple[str, ...] = FORMATS, *,
     """Write the report of ``directory`` in ``formats``; see the module docstring."""
     from vpopt.report import exports
     from vpopt.report.document import document, html_page, markdown
+    from vpopt.report.known_truth import report_truth, write_truth
 
     data = load_report(directory)
     a = analyse(data, stats)
@@ -124,6 +127,8 @@ def build_report(directory: str | Path, formats: tuple[str, ...] = FORMATS, *,
         out.files["csv"] = exports.write_csv(data, a)
     if "json" in formats:
         out.files["json"] = exports.write_json(data, a)
+        if (truth := report_truth(data)) is not None:  # obstacles hide a target: issue 23
+            out.files["json"].append(write_truth(data.directory, truth))
     if "tex" in formats:
         out.files["tex"] = exports.write_tex(data, a)
     for note in out.notes:

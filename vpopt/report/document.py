@@ -106,6 +106,25 @@ def _recommendation(rec: dict[str, Any]) -> str:
             f"(radius {vp['radius']:g} m; {rec.get('verdict', 'model')}): {words}")
 
 
+def _known_truth(data: ReportData) -> list[Section]:
+    """Where the scene's obstacles hide targets, against the worse-region map (a study on
+    such a scene only: :mod:`vpopt.report.known_truth`)."""
+    from vpopt.report.known_truth import report_truth, truth_text
+
+    truth = report_truth(data)
+    if truth is None:
+        return []
+    return [Section("Known truth: the hidden region",
+                    [("p", text) for text in truth_text(truth)])]
+
+
+#: what the plane plot and the views add for a scene whose obstacles hide a target
+TRUTH_CAPTIONS = {
+    "plane": " Dashed: the region the scene's obstacles hide a target from (ray cast).",
+    "views": " Also a view from the region the scene's obstacles hide a target from.",
+}
+
+
 def _table3(a: Analysis) -> list[Section]:
     if a.cells.empty:
         return []
@@ -145,14 +164,15 @@ def _notes(a: Analysis) -> list[Section]:
 def document(data: ReportData, a: Analysis, plots: dict[str, Any]) -> list[Section]:
     """The report's sections; ``plots`` maps plot names to their saved files."""
     sections = [_provenance(data), _headline(data, a)]
-    sections += _table3(a)
+    truth = _known_truth(data)
+    sections += truth + _table3(a)
     sections += _comparisons(a)
     if a.variance:
         sections.append(Section("Variance explained by the viewpoint",
                                 [("p", variance_text(a.variance))]))
     sections.append(Section("Viewpoints", [("table", T.viewpoints_table(a))]))
-    images = [("image", name, caption) for name, caption in PLOT_CAPTIONS.items()
-              if name in plots]
+    images = [("image", name, caption + (TRUTH_CAPTIONS.get(name, "") if truth else ""))
+              for name, caption in PLOT_CAPTIONS.items() if name in plots]
     if images:
         sections.append(Section("Plots", images))
     stamp = data.provenance.stamp()

@@ -10,9 +10,10 @@ writes it as PNG and SVG. Figures:
 - ``curves_all`` / ``curves_theta`` / ``curves_phi``: learning curves like the paper's
   Figs. 7, 8 and 9 (mean over seeds and its 95% band at every logged generation);
 - ``views``: renders of the recommended viewpoint, a study's confirm baseline and the
-  paper's best. "Recommended" is a study's ``best.json`` recommendation (the decided
-  answer), or a grid's viewpoint with the highest mean score; "the paper's best" is
-  Table III's winner (pan 90, tilt 30). All are rendered
+  paper's best (and, for a scene whose obstacles hide a target, a view from the hidden
+  region: :mod:`vpopt.report.known_truth`). "Recommended" is a study's ``best.json``
+  recommendation (the decided answer), or a grid's viewpoint with the highest mean
+  score; "the paper's best" is Table III's winner (pan 90, tilt 30). All are rendered
   by :func:`vpopt.scene.contact_sheet.render_views` in the report's own scene, so what
   is shown is what the agent saw, at a larger size.
 """
@@ -172,12 +173,32 @@ def _worse_region(ax: Any, record: dict[str, Any], legend: bool, color: str) -> 
                    zorder=4, label="trials in that region" if legend else None)
 
 
+def _hidden_outline(ax: Any, truth: Any, legend: bool, color: str) -> None:
+    """Dash the outline of the region the scene's obstacles hide (``truth``: a
+    :class:`~vpopt.report.known_truth.KnownTruth`), copied a turn left and right so that
+    a region crossing pan 0 shows at both ends."""
+    from matplotlib.collections import LineCollection
+
+    from vpopt.report.known_truth import outline
+
+    segments = []
+    for (p0, t0), (p1, t1) in outline(truth):
+        shift = p0 % 360.0 - p0
+        segments += [((p0 + s, t0), (p1 + s, t1)) for s in (shift - 360, shift, shift + 360)]
+    ax.add_collection(LineCollection(segments, colors=color, linestyles="--", linewidths=1.3,
+                                     zorder=3, label="hidden by the scene (ray cast)"
+                                     if legend else None))
+
+
 def plane_figure(a: Analysis, prov: Provenance, surface: Surface | None = None,
-                 recommended: tuple[float, float, float] | None = None) -> Figure:
+                 recommended: tuple[float, float, float] | None = None,
+                 truth: Any = None) -> Figure:
     """Score over pan (x, [0, 360), periodic) and tilt (y); a grid's heatmap.
 
     A study's figure has two panels on the same axes: the GP's posterior mean, and its
-    uncertainty (the latent posterior sd: where the model has not looked).
+    uncertainty (the latent posterior sd: where the model has not looked). ``truth`` (a
+    :class:`~vpopt.report.known_truth.KnownTruth`, for a scene whose obstacles hide a
+    target) dashes the hidden region's outline on both.
     """
     if surface is None and not a.cells.empty and recommended is None:
         return grid_heatmap_figure(a, prov)
@@ -197,10 +218,14 @@ def plane_figure(a: Analysis, prov: Provenance, surface: Surface | None = None,
     top.set_title(surface.note, fontsize=8)
     if surface.worse is not None:  # only when best.json has the map: else as before
         _worse_region(top, surface.worse, True, "white")
+    if truth is not None:  # only for a scene whose obstacles hide a target
+        _hidden_outline(top, truth, True, "cyan")
     _plane_axes(top, a, recommended, legend=True)
     _surface_panel(fig, bottom, surface, surface.sd, "posterior sd (latent)", "magma")
     if surface.worse is not None:
         _worse_region(bottom, surface.worse, False, "0.25")
+    if truth is not None:
+        _hidden_outline(bottom, truth, False, "cyan")
     bottom.set_title("its uncertainty: the posterior sd of the mean score, noise removed",
                      fontsize=8)
     _plane_axes(bottom, a, recommended, legend=False)
@@ -333,6 +358,13 @@ def view_targets(data: ReportData, a: Analysis) -> list[tuple[str, Viewpoint]]:
     else:
         return []
     targets = [(f"ours, {what}", ours)]
+    from vpopt.report.known_truth import report_truth
+
+    truth = report_truth(data)  # a scene whose obstacles hide a target: a view from there
+    if truth is not None:
+        theta, phi, hidden = truth.hidden_view()
+        targets.append((f"hidden region ({', '.join(hidden)} hidden)",
+                        Viewpoint(theta, phi, truth.radius)))
     baseline = _study_baseline(data) if rec is not None else None
     if baseline is not None:
         targets.append(("the study's baseline", baseline))
@@ -354,13 +386,9 @@ def view_targets(data: ReportData, a: Analysis) -> list[tuple[str, Viewpoint]]:
 
 
 def _scene(data: ReportData) -> Any:
-    from vpopt.scene.config import SceneConfig
+    from vpopt.report.known_truth import scene_of
 
-    values = data.config().get("scene")
-    try:
-        return SceneConfig.from_dict(values) if values else SceneConfig()
-    except (TypeError, ValueError):
-        return SceneConfig()
+    return scene_of(data)
 
 
 def render_targets(data: ReportData, a: Analysis) -> tuple[list[np.ndarray], list[str]]:
