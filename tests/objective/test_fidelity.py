@@ -14,7 +14,7 @@ import pytest
 
 from vpopt.objective.base import Objective, RunSpec, resolve_objective
 from vpopt.objective.fidelity import LADDER, PixelProbeRung, rung
-from vpopt.objective.fidelity_stats import agreement, ceiling, nested_components
+from vpopt.objective.fidelity_stats import agreement, ceiling, nested_components, noise_cost
 from vpopt.objective.pixel_probe import ProbeSettings, pixel_probe_map, simulate_rollouts
 from vpopt.scene.config import SceneConfig
 from vpopt.scene.files import load_scene
@@ -181,3 +181,33 @@ def test_world_model_rungs_reuse_the_pipeline_stages(tmp_path):
     full = WORLD_MODEL.evaluate(spec, view, 0)
     assert reward.score == max(full.controller["init"]["totals"])
     assert world_rungs.nested_run(spec, view, 0, 0, budget)["score"] == full.score
+
+
+def test_noise_cost_pools_the_within_view_variance():
+    groups = {"a": [1.0, 3.0], "b": [2.0, 2.0, 5.0], "c": [7.0]}  # c: one run, no df
+    out = noise_cost(groups, 10.0)
+    pooled = (np.var([1, 3], ddof=0) * 2 + np.var([2, 2, 5], ddof=0) * 3) / 3
+    assert out["df"] == 3 and out["s2"] == pytest.approx(pooled)
+    assert out["s2_t"] == pytest.approx(10 * pooled)
+    with pytest.raises(ValueError, match="two or more runs"):
+        noise_cost({"c": [7.0]}, 1.0)
+
+
+@pytest.mark.slow
+def test_a_truncated_curve_scores_what_a_shorter_budget_scores(runs_dir, view, scene):
+    """The claim the generations table rests on: stopping CMA-ES at G gives the same
+    evaluations as a budget of G generations (same world model, same stream)."""
+    from vpopt.objective import evaluate
+    from vpopt.objective.budget import get_budget
+    from vpopt.objective.fidelity_stats import truncated_score
+
+    common = {"controller_init": "reward_model", "controller_training": "real",
+              "eval_every": 2}
+    long = evaluate(view, 0, get_budget("smoke", generations=8, **common), runs_dir, scene)
+    short = evaluate(view, 0, get_budget("smoke", generations=4, **common), runs_dir, scene)
+    assert [tuple(r) for r in short.curve] == [tuple(r) for r in long.curve][:2]
+    assert truncated_score(long.curve, 4) == short.score
+    start = max(long.controller["init"]["totals"])
+    assert truncated_score(long.curve, 0, start) == start
+    with pytest.raises(ValueError, match="no evaluation logged by generation 1"):
+        truncated_score(long.curve, 1)

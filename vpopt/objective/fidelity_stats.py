@@ -30,6 +30,16 @@ views x ``W`` world-model seeds per view x ``C`` controller seeds per world mode
     s2_c = MS_c,  s2_w = (MS_w - MS_c) / C,  s2_v = (MS_v - MS_w) / (W C)
 
 shares = each component (clipped at 0) over their sum.
+
+**Fewer CMA-ES generations** (:func:`truncated_score`): a run's logged evaluations up to
+generation ``G`` are exactly what the same run with ``budget.generations = G`` logs (the
+CMA-ES trajectory, the evaluations and their seeds do not depend on the total; tested at
+``smoke``), so the committed ``standard`` runs give the score of every shorter budget of
+the same world model without computing anything: the top-quartile mean of the
+evaluations logged at generations ``<= G`` (``G = 0``: the reward-model start). With
+``t(G) = t_world + t_controller G / G_standard`` (stage seconds), its within-view variance
+``s2(G)`` prices it: ``s2(G) t(G)``, the noise variance times seconds that a mean of
+``n`` runs divides by ``n`` (:func:`noise_cost`).
 """
 
 from __future__ import annotations
@@ -131,3 +141,32 @@ def nested_components(y: np.ndarray) -> dict[str, float]:
     out.update({f"share_{k}": float(max(x, 0.0) / total) if total > 0 else 0.0
                 for k, x in comp.items()})
     return out
+
+
+def truncated_score(curve: Any, generations: int, start: float | None = None) -> float:
+    """The score of a run stopped after ``generations`` CMA-ES generations: the
+    top-quartile mean of its ``curve`` rows ``(generation, reward)`` with generation
+    ``<= generations``; ``start`` (the reward-model start's total) for 0 (module doc)."""
+    from vpopt.objective.result import top_quartile_mean
+
+    c = np.asarray(curve, dtype=float).reshape(-1, 2)
+    if generations == 0:
+        if start is None:
+            raise ValueError("generation 0 is the controller's start: pass start")
+        return float(start)
+    kept = c[c[:, 0] <= generations, 1]
+    if kept.size == 0:
+        raise ValueError(f"no evaluation logged by generation {generations}; the first is "
+                         f"at {c[0, 0]:g}" if len(c) else "the curve is empty")
+    return top_quartile_mean(kept)
+
+
+def noise_cost(groups: Mapping[Any, Sequence[float]], seconds: float) -> dict[str, float]:
+    """A budget's within-view noise and its price: ``{"s2", "df", "seconds", "s2_t"}``,
+    ``s2`` pooled over the views with two or more runs (``df`` degrees of freedom)."""
+    reps = [np.asarray(v, dtype=float) for v in groups.values() if len(v) > 1]
+    ss = float(sum(((r - r.mean()) ** 2).sum() for r in reps))
+    df = int(sum(len(r) - 1 for r in reps))
+    if df == 0:
+        raise ValueError("noise_cost needs a view with two or more runs")
+    return {"s2": ss / df, "df": df, "seconds": float(seconds), "s2_t": ss / df * seconds}
