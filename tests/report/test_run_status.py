@@ -98,3 +98,16 @@ def test_study_tables_carry_the_status_and_read_old_records_as_ok():
     assert list(runs.columns) == RUN_COLUMNS
     assert list(runs["status"]) == ["ok", "collapsed", "ok"]
     assert len(curves) == 6
+
+
+def test_compute_spent_counts_a_run_listed_twice_once():
+    import pandas as pd
+
+    from vpopt.report.provenance import compute_spent
+
+    runs = pd.DataFrame({"stage": ["search", "confirm", "confirm", "screen"],
+                         "cache_key": ["a", "a", "b", "s"],
+                         "compute_s": [100.0, 100.0, 50.0, 2.0]})
+    assert compute_spent(runs) == {"runs": 2, "runs_s": 150.0, "screen": 1,
+                                   "screen_s": 2.0, "total_s": 152.0}
+    assert compute_spent(runs.drop(columns="compute_s")) == {}  # an old runs.csv

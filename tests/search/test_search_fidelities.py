@@ -222,6 +222,24 @@ def test_the_report_draws_the_screen_and_keeps_it_out_of_the_statistics(finished
     assert len(views) <= 16
 
 
+def test_the_report_counts_the_compute_each_run_cost_once_screen_apart(finished):
+    """Issue 23's compute count: runs.csv's compute_s, each distinct run once."""
+    from vpopt.report.build import build_report
+    from vpopt.report.data import load_report
+
+    _, _, result = finished
+    build_report(result.report_dir, renders=False, plots=False)
+    runs = pd.read_csv(result.runs_csv)
+    spent = load_report(result.report_dir).provenance.spent
+    distinct = runs.drop_duplicates("cache_key")
+    screen = distinct[distinct.stage == "screen"]
+    assert spent["screen"] == 64 and spent["screen_s"] == pytest.approx(screen.compute_s.sum())
+    assert spent["runs"] == len(distinct) - 64
+    assert spent["total_s"] == pytest.approx(distinct.compute_s.sum())
+    summary = (result.report_dir / "summary.md").read_text()
+    assert "compute time" in summary and "a screen of 64 runs" in summary
+
+
 def test_the_synthetic_screens_reference_sample_is_the_default_zones_sobol():
     import numpy as np
 

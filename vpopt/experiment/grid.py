@@ -28,6 +28,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 import pandas as pd
 from tqdm import tqdm
 
@@ -77,7 +78,8 @@ def _old_rows(path: Path) -> dict[str, dict[str, Any]]:
     """Rows of an existing ``runs.csv`` by cache key (to keep them unchanged on re-runs).
 
     A table written before runs had a ``status`` gets it from the run's record (``add``);
-    one written before the ``compute`` column gets it blank (unknown, as it was).
+    one written before the ``compute`` column gets it blank (unknown, as it was); one
+    written before ``compute_s`` gets it from the record too (what the run cost is in it).
     """
     if not path.exists():
         return {}
@@ -88,6 +90,8 @@ def _old_rows(path: Path) -> dict[str, dict[str, Any]]:
     for column in ("status", "compute"):
         if column not in old.columns:
             old[column] = ""
+    if "compute_s" not in old.columns:
+        old["compute_s"] = np.nan
     if sorted(old.columns) != sorted(RUN_COLUMNS):
         return {}
     old = old[RUN_COLUMNS]
@@ -113,8 +117,9 @@ class _Tables:
         # A run served from the cache keeps the row of the computation that made it
         # (and, from a table older than the status column, gains the record's status).
         if kept is not None and row["cached"]:
-            old = kept["status"]
-            row = {**kept, "status": old if isinstance(old, str) and old else row["status"]}
+            old, spent = kept["status"], kept["compute_s"]
+            row = {**kept, "status": old if isinstance(old, str) and old else row["status"],
+                   "compute_s": row["compute_s"] if pd.isna(spent) else spent}
         self.rows[index] = row
         self.curves[index] = curve_part(row, record)
 

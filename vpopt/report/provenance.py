@@ -42,6 +42,8 @@ class Provenance:
     source: str = ""
     #: ``"cpu/bf16" -> runs``: what the runs were computed with (empty: not recorded)
     compute: dict[str, int] = field(default_factory=dict)
+    #: what the runs cost when computed (:func:`compute_spent`; empty: not recorded)
+    spent: dict[str, Any] = field(default_factory=dict)
 
     def budget_text(self) -> str:
         """``"quick (40 generations, popsize 8, reward every 5)"`` or just the name."""
@@ -81,6 +83,16 @@ class Provenance:
                     "numerics (a resumed study reuses finished runs from any machine)")
         return ", ".join(parts)
 
+    def spent_text(self) -> str:
+        """How long the runs took when computed: ``"3.21 h of compute (88 runs ...)"``."""
+        sp = self.spent
+        parts = [f"{sp['runs']} runs {_duration(sp['runs_s'])}"]
+        if sp.get("screen"):
+            parts.append(f"a screen of {sp['screen']} runs {_duration(sp['screen_s'])}")
+        return (f"{_duration(sp['total_s'])} of compute ({', '.join(parts)}; each run once, "
+                "the seconds it cost when computed, runs read from the cache included"
+                + (f"; {sp['total_s']:.0f} s)" if sp["total_s"] >= 120 else ")"))
+
     def versions_text(self) -> str:
         return ", ".join(f"{k} {self.versions[k]}" for k in KEY_PACKAGES if k in self.versions)
 
@@ -100,15 +112,43 @@ class Provenance:
     def lines(self) -> list[tuple[str, str]]:
         """``(label, text)`` pairs for a document's provenance section."""
         compute = [("compute", self.compute_text())] if self.compute else []
+        spent = [("compute time", self.spent_text())] if self.spent else []
         return [("budget", self.budget_text()), ("seeds", self.seeds_text()),
-                ("machine", self.machine_text()), *compute,
+                ("machine", self.machine_text()), *compute, *spent,
                 ("versions", self.versions_text()), ("source", self.source)]
 
     def to_dict(self) -> dict[str, Any]:
         return {"budget": self.budget, "budget_detail": self.budget_detail,
                 "seeds": list(self.seeds), "seeds_per_viewpoint": self.seeds_per_viewpoint,
                 "machine": self.machine, "versions": self.versions, "source": self.source,
-                **({"compute": self.compute} if self.compute else {})}
+                **({"compute": self.compute} if self.compute else {}),
+                **({"spent": self.spent} if self.spent else {})}
+
+
+def _duration(seconds: float) -> str:
+    """``"42 s"``, ``"12.5 min"`` or ``"3.21 h"``."""
+    if seconds < 120:
+        return f"{seconds:.0f} s"
+    return f"{seconds / 60:.1f} min" if seconds < 7200 else f"{seconds / 3600:.2f} h"
+
+
+def compute_spent(runs: pd.DataFrame) -> dict[str, Any]:
+    """What a study's runs cost, from ``runs.csv``'s ``compute_s`` over its distinct runs
+    (a run listed by the search and the confirm stage counts once, by ``cache_key``),
+    the screen's rows (``stage = "screen"``) apart. ``{}`` for a runs table from before
+    ``compute_s`` existed."""
+    if "compute_s" not in runs.columns:
+        return {}
+    distinct = runs.drop_duplicates("cache_key") if "cache_key" in runs.columns else runs
+    is_screen = (distinct["stage"] == "screen" if "stage" in distinct.columns
+                 else pd.Series(False, index=distinct.index))
+    seconds = distinct["compute_s"].astype(float).fillna(0.0)
+    out: dict[str, Any] = {"runs": int((~is_screen).sum()),
+                           "runs_s": float(seconds[~is_screen].sum())}
+    if is_screen.any():
+        out.update(screen=int(is_screen.sum()), screen_s=float(seconds[is_screen].sum()))
+    out["total_s"] = out["runs_s"] + out.get("screen_s", 0.0)
+    return out
 
 
 def _compute(runs: pd.DataFrame) -> dict[str, int]:
@@ -171,7 +211,8 @@ def from_study(best: dict[str, Any], runs: pd.DataFrame) -> Provenance:
         budget=str(budget.get("name", "?")), budget_detail=budget,
         seeds=tuple(int(s) for s in prov.get("seeds") or ()),
         seeds_per_viewpoint=_per_viewpoint(runs), machine=machine, versions=versions,
-        source="best.json (written by vpopt study)", compute=_compute(runs))
+        source="best.json (written by vpopt study)", compute=_compute(runs),
+        spent=compute_spent(runs))
 
 
 def from_runs(runs: pd.DataFrame) -> Provenance:
