@@ -116,3 +116,15 @@ def test_the_outline_wraps_and_is_drawn_dashed(occluded, truth):
     (lines,) = [c for c in ax.collections if isinstance(c, LineCollection)]
     assert lines.get_label() == "hidden by the scene (ray cast)"
     assert len(lines.get_segments()) == 3 * len(segments)
+
+
+def test_coverage_by_the_number_of_targets_hidden(occluded, truth):
+    """A map of the core (both right targets hidden) covers the core wholly, not the rim."""
+    core = truth.hidden_by.sum(axis=2) >= 2
+    assert core.any() and (truth.hidden & ~core).any()  # a rim hiding one target exists
+    d = K.known_truth(occluded, PAN, TILT, 1.8, worse=record(core)).to_dict()
+    by = d["coverage_by_targets_hidden"]
+    assert by["2"] == 1.0 and by["1"] == d["coverage_of_hidden"] < 1.0
+    text = " ".join(K.truth_text(K.known_truth(occluded, PAN, TILT, 1.8, worse=record(core))))
+    assert "Where 2 or more targets are hidden at once (the region's core), it covers" \
+           " 100.0%" in text

@@ -93,6 +93,16 @@ class KnownTruth:
                       if h)
         return float(pan[i]), float(tilt[j]), names
 
+    def coverage_by_count(self) -> dict[str, float] | None:
+        """``{"1": .., "2": ..}``: the map's coverage of the cells where obstacles hide at
+        least that many targets (the construction's region hides two at once, so an
+        agent cannot find one by elimination; the rim around it hides one)."""
+        if self.flagged is None:
+            return None
+        counts = self.hidden_by.sum(axis=2)
+        return {str(k): round(self.share(self.flagged, counts >= k), 6)
+                for k in range(1, int(counts.max()) + 1)}
+
     def to_dict(self) -> dict[str, Any]:
         """``known_truth.json``: the shares, the grid, and the hidden cells as rectangles."""
         hidden, worse = self.hidden, self.worse or {}
@@ -116,6 +126,7 @@ class KnownTruth:
             "worse_share": None if self.flagged is None else round(self.share(self.flagged), 6),
             "delta": worse.get("delta"), "level": worse.get("level"),
             "coverage_of_hidden": cov, "false_flag_share_of_clear": ff,
+            "coverage_by_targets_hidden": self.coverage_by_count(),
             "targets": dict(TARGETS),
             "meets_targets": None if cov is None else bool(
                 cov >= TARGETS["coverage_at_least"] and ff <= TARGETS["false_flag_at_most"]),
@@ -284,12 +295,15 @@ def truth_text(truth: KnownTruth) -> list[str]:
         return [first, "best.json has no worse-region map (the result above says why), so "
                        "its coverage of the hidden region cannot be measured."]
     met = "met" if d["meets_targets"] else "not met"
+    by = d["coverage_by_targets_hidden"] or {}
+    inner = ("" if len(by) < 2 else f" Where {max(by)} or more targets are hidden at once "
+             f"(the region's core), it covers {by[max(by)]:.1%}.")
     return [first, (f"The worse-region map (worse than the recommendation by more than "
                     f"{d['delta']:.3g} with posterior probability >= {d['level']:g}) covers "
                     f"{d['coverage_of_hidden']:.1%} of the hidden region and flags "
                     f"{d['false_flag_share_of_clear']:.1%} of the views that see every "
                     f"target (targets: at least {TARGETS['coverage_at_least']:.0%} and at "
-                    f"most {TARGETS['false_flag_at_most']:.0%}; {met}).")]
+                    f"most {TARGETS['false_flag_at_most']:.0%}; {met})." + inner)]
 
 
 def write_truth(directory: Path, truth: KnownTruth) -> Path:
