@@ -252,3 +252,14 @@ def test_provenance_says_when_runs_mix_numerics():
     assert dict(from_runs(runs).lines())["compute"] == "cpu/fp32 (6 runs)"
     assert "other numerics" not in from_runs(runs).stamp()
     assert "compute" not in dict(from_runs(runs.drop(columns="compute")).lines())
+
+
+def test_a_grid_without_paper_viewpoints_does_not_compare_with_the_paper(tmp_path):
+    runs = runs_table({(90.0, 12.5): -10.0, (270.0, 12.5): -12.0}, sd=1.0)
+    d = tmp_path / "reports" / "t"
+    d.mkdir(parents=True)
+    runs.to_csv(d / "runs.csv", index=False)
+    assert main(["report", str(d), "--no-plots"]) == 0
+    summary = (d / "summary.md").read_text()
+    assert "## The grid" in summary and "None of the paper's six viewpoints" in summary
+    assert "Agreement with the paper" not in summary and "Table III (paper)" not in summary

@@ -100,5 +100,5 @@ def test_every_shipped_study_and_grid_file_loads(path):
     finally:
         os.chdir(here)
     assert config.name == path.stem
-    if "occluded" in path.stem:
-        assert [o.name for o in config.scene.obstacles] == ["panel"]
+    if "occluded" in path.stem:  # the known-truth studies: a scene that hides targets
+        assert any(o.collides for o in config.scene.obstacles)

@@ -125,9 +125,19 @@ TRUTH_CAPTIONS = {
 }
 
 
+NO_PAPER_NOTE = ("None of the paper's six viewpoints (Table I) is on this grid, so the "
+                 "paper's Table III and its claims are not compared.")
+
+
 def _table3(a: Analysis) -> list[Section]:
     if a.cells.empty:
         return []
+    from vpopt.experiment.records import paper_label
+
+    if not any(paper_label(t, p) for t, p in zip(a.cells["theta"], a.cells["phi"],
+                                                  strict=True)):
+        # a grid of other viewpoints (a scene check, say): the paper has nothing to say
+        return [Section("The grid", [("table", T.table3_ours(a)), ("p", NO_PAPER_NOTE)])]
     blocks: list[Block] = [("table", T.table3_ours(a)), ("table", T.table3_paper())]
     side = T.table3_side_by_side(a)
     if side.rows:
