@@ -119,7 +119,9 @@ def run_race(config: StudyConfig, targets: Targets, seeds: list[int],
         while True:
             sel = stats.select(table, delta, cfg.alpha, n0=cfg.first_stage,
                                max_seeds=cfg.max_seeds)
-            bar.set_postfix(survivors=len(sel.survivors), seeds=sel.stage, refresh=True)
+            # seeds every survivor has (the stage is 0 until the first stage is complete)
+            bar.set_postfix(survivors=len(sel.survivors),
+                            seeds=min(len(table[i]) for i in sel.survivors), refresh=True)
             if sel.done:
                 return sel, table
             todo = _with_lookahead(targets, sel, table, seeds, known, batch)
