@@ -125,6 +125,20 @@ def test_the_batched_map_equals_the_per_view_objective(tmp_path, occluded):
     assert screen.shape == (3,) and np.array_equal(screen, np.array(singles))
 
 
+def test_a_screens_views_count_the_shared_simulation_once(tmp_path):
+    """compute_s of a screen: the process that simulated the seed's rollouts pays for
+    them, the views drawn from the same rollouts after it do not."""
+    from vpopt.experiment.records import compute_seconds
+
+    simulate_rollouts.cache_clear()
+    probe, spec = PixelProbeRung(TINY), RunSpec(scene=SceneConfig(), runs_dir=str(tmp_path))
+    first, second = (probe.evaluate(spec, v, 5) for v in (Viewpoint(0, 30), Viewpoint(90, 45)))
+    assert first.timings["simulate_s"] > 0 and second.timings["simulate_s"] == 0.0
+    assert second.probe["simulate_s"] == first.probe["simulate_s"]  # kept as information
+    assert compute_seconds(second.to_dict()) == pytest.approx(
+        second.timings["render_s"] + second.timings["fit_s"])
+
+
 @pytest.mark.parametrize("seed", [0, 1])
 def test_a_view_that_cannot_see_the_targets_probes_worse(seed, occluded):
     """The occluded scene's panel hides both right targets from pan 225-315 at tilt

@@ -110,14 +110,22 @@ class PixelProbeRung(Rung):
         if done is not None:
             return done
         path, key = self._path(spec, viewpoint, seed)
+        from vpopt.objective.pixel_probe import simulate_rollouts
+
+        misses = simulate_rollouts.cache_info().misses
         row = pixel_probe_details(spec.scene, [viewpoint], int(seed), self.settings)[0]
+        # The seed's rollouts are simulated once per process and shared by every view
+        # drawn there (a screen's views): only the call that simulated them pays for it,
+        # so a screen's summed timings count the simulation once per process.
+        simulated = simulate_rollouts.cache_info().misses > misses
         refs = {"blind": -row["blind_rmse"], "oracle": 0.0}
         result = RunResult(
             viewpoint=viewpoint.to_dict(), seed=int(seed), budget=spec.budget.to_dict(),
             scene=spec.scene.to_dict(), score=row["score"], curve=[], references=refs,
             normalised_score=1.0 - row["rmse"] / row["blind_rmse"],
             probe={**row, "settings": self.settings.to_dict()},
-            timings={k: row[k] for k in ("simulate_s", "render_s", "fit_s")},
+            timings={"simulate_s": row["simulate_s"] if simulated else 0.0,
+                     "render_s": row["render_s"], "fit_s": row["fit_s"]},
             run_dir=str(path.parent), cache_key=key, objective=self.name)
         save_json(path, result.to_dict())
         return result
