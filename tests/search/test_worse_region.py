@@ -208,3 +208,54 @@ def test_worse_region_drawing_wraps_and_reports_text():
     assert text.startswith("12.3% of the searched zone is worse than the recommendation by "
                            "more than 0.5 with posterior probability >= 0.95; 1 trial lies")
     assert "measured" in text
+
+
+def _screen_prior(land: Landscape, n: int = 256):
+    from vpopt.objective.synthetic import ScreenField
+    from vpopt.search.prior import ScreenPrior
+
+    field = ScreenField(land)
+    pts = ZONE.qmc(n, 11)
+    scores = np.array([field.score(t, p, 0) for t, p, _ in pts])
+    return ScreenPrior.from_table(ZONE, pts, scores, random_state=0, lengthscale_deg=15.0)
+
+
+def test_a_screen_prior_maps_more_of_the_worse_region_from_few_trials_and_stays_honest():
+    """A multi-fidelity study's map: the screen's a + b s(x) carries the shape, so 12
+    trials flag far more of the truly worse area than the plain GP does from them."""
+    land = LANDSCAPES["wrapped_peak"]
+    pts, vals, scores = trials(land, 12)
+    noise = np.array(replicate_noise(scores).variance)
+    rec, delta = np.array([350.0, 38.0, 1.8]), 0.5
+    plain = worse_region(ZONE, pts, vals, rec, delta, noise_variance=noise)
+    mf = worse_region(ZONE, pts, vals, rec, delta, noise_variance=noise,
+                      prior=_screen_prior(land))
+    worse = land.expected(*centres(mf)) < float(land.expected(rec[0], rec[1])) - 0.9 * delta
+    a = mf.area
+    covered = a[mf.flagged & worse].sum() / a[worse].sum()  # measured: 0.79 against 0.0
+    assert covered >= 0.5 and covered >= a[plain.flagged & worse].sum() / a[worse].sum() + 0.4
+    assert a[mf.flagged & ~worse].sum() <= 0.05 * a[mf.flagged].sum()
+    record = worse_region_record(ZONE, pts, vals, rec, delta, seed_scores=scores,
+                                 prior=_screen_prior(land))
+    assert "screen's prior mean" in record["method"]
+
+
+def test_the_screen_slopes_standard_error_widens_the_difference():
+    from vpopt.search.prior import slope_se
+
+    land = LANDSCAPES["wrapped_peak"]
+    pts, vals, _ = trials(land, 12)
+    model = _screen_prior(land).model(ZONE, random_state=0).fit(pts, vals, 0.05)
+    assert 0 < model.b_se < np.inf and model.record()["b_se"] == model.b_se
+    query, ref = ZONE.qmc(32, 5), np.array([350.0, 38.0, 1.8])
+    _, sd = model.difference(query, ref)
+    _, residual_sd = model.residual.difference(query, ref)
+    gap = model.surface(query) - model.surface(ref[None, :])[0]
+    assert np.allclose(sd, np.sqrt(residual_sd**2 + (model.b_se * gap) ** 2))
+    assert slope_se([1.0, 2.0], [1.0, 2.0], 0.0, 1.0) == np.inf  # two trials: no error
+    s = np.array([0.0, 1.0, 2.0, 3.0])
+    y = 1.0 + 2.0 * s + np.array([0.1, -0.1, -0.1, 0.1])
+    import scipy.stats
+
+    fit = scipy.stats.linregress(s, y)
+    assert slope_se(s, y, fit.intercept, fit.slope) == pytest.approx(fit.stderr)

@@ -212,7 +212,7 @@ def finalize(study: optuna.Study, config: StudyConfig, storage_url: str,
             **described[0], "verdict": "unconfirmed",
             "statement": f"{_where(described[0]['viewpoint'])} is the model's posterior-mean "
                          "argmax, not confirmed (confirm.n_candidates = 0)."}
-    _map_worse_region(config, report, points, values, trials)
+    _map_worse_region(config, report, points, values, trials, prior)
     best = max(trials, key=lambda t: t.value)
     report["best_trial"] = {"number": best.number, "value": best.value,
                             "viewpoint": best.user_attrs.get("viewpoint"),
@@ -228,7 +228,7 @@ def finalize(study: optuna.Study, config: StudyConfig, storage_url: str,
 
 
 def _map_worse_region(config: StudyConfig, report: dict[str, Any], points: np.ndarray,
-                      values: np.ndarray, trials: list) -> None:
+                      values: np.ndarray, trials: list, prior: Any = None) -> None:
     """``best.json``'s ``worse_region``: where the GP, with each trial's noise measured
     from its seeds, is 95% sure f is more than δ below the recommendation (the select
     rule's δ, or the same default from the runs' references)."""
@@ -247,7 +247,7 @@ def _map_worse_region(config: StudyConfig, report: dict[str, Any], points: np.nd
             config.search.zone(), points, values, [vp["theta"], vp["phi"], vp["radius"]],
             delta, config.sampler_seed(),
             seed_scores=[[r["score"] for r in t.user_attrs.get("runs", [])] for t in trials],
-            trial_numbers=[t.number for t in trials])
+            trial_numbers=[t.number for t in trials], prior=prior)
     except ValueError as exc:  # e.g. one seed per trial: the noise cannot be measured
         report["worse_region_note"] = (
             f"no worse-region map: {exc}; the map needs each trial's noise measured from "

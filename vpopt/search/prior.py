@@ -53,6 +53,16 @@ def fit_scale(s: np.ndarray, y: np.ndarray) -> tuple[float, float]:
     return float(y.mean() - b * s.mean()), b
 
 
+def slope_se(s: np.ndarray, y: np.ndarray, a: float, b: float) -> float:
+    """The least-squares standard error of ``b`` in ``y ~ a + b s``: ``sqrt(SSR / (n - 2) /
+    sum (s - mean s)^2)``; infinite with fewer than 3 trials or no spread in ``s``."""
+    s, y = np.asarray(s, dtype=float).ravel(), np.asarray(y, dtype=float).ravel()
+    ss = float(((s - s.mean()) ** 2).sum())
+    if len(y) < 3 or ss <= 1e-12 * max(len(s), 1):
+        return float("inf")
+    return float(np.sqrt(((y - a - b * s) ** 2).sum() / (len(y) - 2) / ss))
+
+
 class ScreenSurface:
     """``s(x)``: the screen's per-point mean scores, interpolated by a SphereGP.
 
@@ -113,7 +123,7 @@ class PriorMeanGP:
         self.zone, self.surface = zone, surface
         self.residual = SphereGP(zone, random_state=random_state, n_restarts=n_restarts,
                                  lengthscale_deg=lengthscale_deg)
-        self.a, self.b = 0.0, 0.0
+        self.a, self.b, self.b_se = 0.0, 0.0, 0.0
         self.correlation: float | None = None
 
     def fit(self, points: np.ndarray, values: np.ndarray,
@@ -123,6 +133,7 @@ class PriorMeanGP:
         y = np.asarray(values, dtype=float).ravel()
         s = self.surface(points)
         self.a, self.b = fit_scale(s, y)
+        self.b_se = slope_se(s, y, self.a, self.b)
         self.correlation = (float(np.corrcoef(s, y)[0, 1])
                             if len(y) > 2 and s.std() > 0 and y.std() > 0 else None)
         self.residual.fit(points, y - self.prior(s), noise_variance)
@@ -147,10 +158,14 @@ class PriorMeanGP:
 
     def difference(self, points: np.ndarray, reference: np.ndarray
                    ) -> tuple[np.ndarray, np.ndarray]:
-        """Mean and sd of ``f(x) - f(r)``: ``b (s(x) - s(r))`` plus the residual's."""
+        """Mean and sd of ``f(x) - f(r)``: ``b (s(x) - s(r))`` plus the residual's. The
+        slope is fitted on the trials, so its standard error adds ``b_se |s(x) - s(r)|``
+        in quadrature: a map drawn from the screen is only as sure as the slope that
+        scales it (the worse-region map's use; the search ranks by the mean)."""
         mean, sd = self.residual.difference(points, reference)
         ref = np.asarray(reference, dtype=float).reshape(1, 3)
-        return self.b * (self.surface(points) - self.surface(ref)[0]) + mean, sd
+        gap = self.surface(points) - self.surface(ref)[0]
+        return self.b * gap + mean, np.sqrt(sd**2 + (self.b_se * gap) ** 2)
 
     @property
     def noise_variance(self) -> float:
@@ -171,7 +186,8 @@ class PriorMeanGP:
     def record(self) -> dict[str, Any]:
         """The fitted prior as ``best.json`` states it."""
         return {"model": "m(x) = a + b s(x); the sphere GP models y - m(x)",
-                "a": self.a, "b": self.b, "correlation_at_trials": self.correlation,
+                "a": self.a, "b": self.b, "b_se": self.b_se,
+                "correlation_at_trials": self.correlation,
                 "residual_noise_sd": self.noise_sd,
                 "residual_lengthscale_deg": float(
                     np.degrees(2 * np.arcsin(min(self.lengthscale, 2.0) / 2)))}

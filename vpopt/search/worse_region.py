@@ -231,7 +231,7 @@ def probability_worse(model: SphereGP, points: np.ndarray, reference: np.ndarray
 def worse_region(zone: Zone, points: Any, values: Any, recommendation: Any, delta: float,
                  level: float = 0.95, *, noise_variance: Any = None, seed: int = 0,
                  n_grid: tuple[int, int] = N_GRID, trial_numbers: Sequence[int] | None = None,
-                 model: SphereGP | None = None) -> WorseRegion:
+                 model: SphereGP | None = None, prior: Any = None) -> WorseRegion:
     """The part of ``zone`` worse than ``recommendation`` by ``delta`` with P >= ``level``.
 
     ``points`` are the trials' ``[theta, phi, radius]``, ``values`` their trial values
@@ -240,14 +240,18 @@ def worse_region(zone: Zone, points: Any, values: Any, recommendation: Any, delt
     ``noise_variance`` (value units, one number or one per trial; e.g.
     :func:`replicate_noise`'s ``variance``) as each trial's known noise floor, or, if
     None, with the noise learned as the search learns it; ``model`` is an already fitted
-    one. The map is at the recommendation's radius, on ``n_grid`` (pan, tilt) cells.
+    one; ``prior`` (a multi-fidelity study's :class:`~vpopt.search.prior.ScreenPrior`)
+    makes it the study's own model, the screen's ``a + b s(x)`` plus the residual GP,
+    with the slope's standard error in the difference's sd. The map is at the
+    recommendation's radius, on ``n_grid`` (pan, tilt) cells.
     """
     pts, vals, rec, delta, level = _check(zone, points, values, recommendation, delta, level)
     numbers = list(range(len(pts))) if trial_numbers is None else list(trial_numbers)
     if len(numbers) != len(pts):
         raise ValueError(f"trial_numbers must have {len(pts)} entries, got {len(numbers)}")
     if model is None:
-        model = SphereGP(zone, random_state=seed).fit(pts, vals, noise_variance)
+        model = (SphereGP(zone, random_state=seed) if prior is None
+                 else prior.model(zone, random_state=seed)).fit(pts, vals, noise_variance)
     centres, pan, tilt, area = _grid(zone, tuple(n_grid), float(rec[2]))
     prob = probability_worse(model, centres, rec, delta).reshape(area.shape)
     flagged = prob >= level
@@ -269,7 +273,7 @@ def worse_region_record(zone: Zone, points: Any, values: Any, recommendation: An
                         delta: float, seed: int = 0, *,
                         seed_scores: Sequence[Sequence[float]] | None = None,
                         trial_numbers: Sequence[int] | None = None,
-                        level: float = 0.95) -> dict[str, Any]:
+                        level: float = 0.95, prior: Any = None) -> dict[str, Any]:
     """``best.json``'s ``worse_region`` entry: :meth:`WorseRegion.to_dict` plus the noise.
 
     ``seed_scores`` (each trial's per-seed scores, in the study's seed order) measure the
@@ -282,10 +286,14 @@ def worse_region_record(zone: Zone, points: Any, values: Any, recommendation: An
                          f"({len(np.asarray(values).ravel())}), got {len(estimate.variance)}")
     region = worse_region(zone, points, values, recommendation, delta, level, seed=seed,
                           noise_variance=None if estimate is None else
-                          np.array(estimate.variance), trial_numbers=trial_numbers)
+                          np.array(estimate.variance), trial_numbers=trial_numbers,
+                          prior=prior)
     out = region.to_dict()
     if estimate is not None:
         out["noise"]["estimate"] = estimate.to_dict()
     out["method"] = ("sphere GP posterior of f(x) - f(rec), P(f(x) < f(rec) - delta) >= "
-                     "level, area-weighted share of the zone at the recommendation's radius")
+                     "level, area-weighted share of the zone at the recommendation's radius"
+                     + ("" if prior is None else "; the GP is the residual around the "
+                        "screen's prior mean a + b s(x), the slope's standard error in the "
+                        "difference's sd"))
     return out
