@@ -222,6 +222,27 @@ def test_the_report_draws_the_screen_and_keeps_it_out_of_the_statistics(finished
     assert len(views) <= 16
 
 
+def test_the_plane_plot_draws_the_studys_own_model(finished):
+    """The surface is the prior-mean model the search and the map used, not a plain GP."""
+    from vpopt.report.data import load_report
+    from vpopt.report.plane import posterior_surface, screen_prior
+    from vpopt.search.gp import SphereGP
+
+    _, _, result = finished
+    data = load_report(result.report_dir)
+    surface = posterior_surface(data, data.runs)
+    assert "around the screen prior a + b s(x)" in surface.note
+    zone = load_study(result.report_dir.parent.parent / "study.toml", {}).search.zone()
+    prior = screen_prior(data, zone)
+    assert prior is not None and prior.surface.n_points == 64
+    plain = SphereGP(zone, random_state=0).fit(surface.points, surface.values)
+    mesh = np.column_stack([surface.theta.ravel(), surface.phi.ravel(),
+                            np.full(surface.theta.size, 1.8)])
+    inside = np.isfinite(surface.mean.ravel())
+    assert not np.allclose(surface.mean.ravel()[inside], plain.predict(mesh)[0][inside],
+                           atol=1e-3)
+
+
 def test_the_report_counts_the_compute_each_run_cost_once_screen_apart(finished):
     """Issue 23's compute count: runs.csv's compute_s, each distinct run once."""
     from vpopt.report.build import build_report

@@ -85,14 +85,39 @@ def posterior_surface(data: ReportData, runs: pd.DataFrame) -> Surface | None:
     tt, pp = np.meshgrid(theta, phi)
     radius = float(np.median(points[:, 2]))
     mesh = np.column_stack([tt.ravel(), pp.ravel(), np.full(tt.size, radius)])
-    model = SphereGP(zone, random_state=0).fit(points, values)
+    prior = screen_prior(data, zone)
+    model = (SphereGP if prior is None else prior.model)(zone, random_state=0)
+    model.fit(points, values)
     mean, sd = (np.round(a, SURFACE_DECIMALS) for a in model.predict(mesh))
     inside = np.array([zone.to_pan(t) is not None for t in mesh[:, 0]])
     mean = np.where(inside, mean, np.nan).reshape(tt.shape)
     sd = np.where(inside, sd, np.nan).reshape(tt.shape)
     note = (f"sphere-GP posterior mean over {len(values)} trials (each the mean of its "
-            f"seeds), radius {radius:g} m")
+            f"seeds){'' if prior is None else ' around the screen prior a + b s(x)'}, "
+            f"radius {radius:g} m")
     return Surface(tt, pp, mean, sd, points, values, note, worse_region(data))
+
+
+def screen_prior(data: ReportData, zone: Any) -> Any:
+    """A multi-fidelity study's screen prior, rebuilt as the study built it (``screen.csv``'s
+    per-point means, the study's seed and ``explore_lengthscale``), so the drawn surface
+    is the model the search and the worse-region map used; ``None`` for other studies."""
+    path = data.directory / "screen.csv"
+    config = data.config()
+    if not path.exists() or not (config.get("fidelities") or {}).get("screen"):
+        return None
+    from vpopt.search.config import sampler_seed_of
+    from vpopt.search.prior import ScreenPrior
+
+    table = pd.read_csv(path).groupby("point").agg(
+        theta=("theta", "first"), phi=("phi", "first"), radius=("radius", "first"),
+        score=("score", "mean")).sort_index()
+    if len(table) < 3:
+        return None
+    return ScreenPrior.from_table(
+        zone, table[["theta", "phi", "radius"]].to_numpy(float), table["score"].to_numpy(),
+        random_state=sampler_seed_of(config.get("root_seed", 0)),
+        lengthscale_deg=float((config.get("sampler") or {}).get("explore_lengthscale", 15.0)))
 
 
 def recommendation(data: ReportData) -> tuple[float, float, float] | None:

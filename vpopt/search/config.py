@@ -290,7 +290,7 @@ class StudyConfig(ExperimentConfig):
         return seed_list(self.root_seed, max(self.seeds_per_trial, cfg.seeds, most))
 
     def sampler_seed(self) -> int:
-        return int(np.random.SeedSequence([self.root_seed, 1]).generate_state(1)[0])
+        return sampler_seed_of(self.root_seed)
 
     def identity(self) -> dict[str, Any]:
         """What makes two trials comparable; a resumed study must match it exactly."""
@@ -318,6 +318,11 @@ class StudyConfig(ExperimentConfig):
 #: ``sampler = "tpe"`` is short for ``[sampler] name = "tpe"``, and so on.
 _SHORTHAND = {"sampler": "name", "storage": "url", "budget": "preset", "scene": "file"}
 _RADIUS = "[search] (radius = 1.6 or radius = [1.2, 2.0])"
+
+
+def sampler_seed_of(root_seed: int) -> int:
+    """The sampler's (and the study's models') seed, derived from the study's root seed."""
+    return int(np.random.SeedSequence([int(root_seed), 1]).generate_state(1)[0])
 
 
 def _section(cls: type, name: str) -> Any:
