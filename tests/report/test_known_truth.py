@@ -101,7 +101,7 @@ def test_the_paper_scene_hides_nothing_and_casts_no_ray(monkeypatch):
 def test_the_outline_wraps_and_is_drawn_dashed(occluded, truth):
     from matplotlib.figure import Figure
 
-    from vpopt.report.plots import _hidden_outline
+    from vpopt.report.known_truth import draw_outline
 
     segments = K.outline(truth)
     # the cap's row at tilt 10-12.5 (pan 215-325): its bottom edge lies on the zone's edge
@@ -112,7 +112,7 @@ def test_the_outline_wraps_and_is_drawn_dashed(occluded, truth):
                           truth.clear, truth.target_names, ("panel",), None, None)
     assert not [s for s in K.outline(across) if s[0][0] == s[1][0] in (0.0, 360.0)]
     ax = Figure().add_subplot()
-    _hidden_outline(ax, truth, True, "cyan")
+    draw_outline(ax, truth, True, "cyan")
     (lines,) = [c for c in ax.collections if isinstance(c, LineCollection)]
     assert lines.get_label() == "hidden by the scene (ray cast)"
     assert len(lines.get_segments()) == 3 * len(segments)

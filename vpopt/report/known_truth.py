@@ -331,3 +331,18 @@ def outline(truth: KnownTruth) -> list[tuple[tuple[float, float], tuple[float, f
             if not there:
                 segments.append(((pan[i], level), (pan[i + 1], level)))
     return [((float(a), float(b)), (float(c), float(d))) for (a, b), (c, d) in segments]
+
+
+def draw_outline(ax: Any, truth: Any, legend: bool, color: str) -> None:
+    """Dash the outline of the region the scene's obstacles hide (``truth``: a
+    :class:`~vpopt.report.known_truth.KnownTruth`), copied a turn left and right so that
+    a region crossing pan 0 shows at both ends."""
+    from matplotlib.collections import LineCollection
+
+    segments = []
+    for (p0, t0), (p1, t1) in outline(truth):
+        shift = p0 % 360.0 - p0
+        segments += [((p0 + s, t0), (p1 + s, t1)) for s in (shift - 360, shift, shift + 360)]
+    ax.add_collection(LineCollection(segments, colors=color, linestyles="--", linewidths=1.3,
+                                     zorder=3, label="hidden by the scene (ray cast)"
+                                     if legend else None))

@@ -173,23 +173,6 @@ def _worse_region(ax: Any, record: dict[str, Any], legend: bool, color: str) -> 
                    zorder=4, label="trials in that region" if legend else None)
 
 
-def _hidden_outline(ax: Any, truth: Any, legend: bool, color: str) -> None:
-    """Dash the outline of the region the scene's obstacles hide (``truth``: a
-    :class:`~vpopt.report.known_truth.KnownTruth`), copied a turn left and right so that
-    a region crossing pan 0 shows at both ends."""
-    from matplotlib.collections import LineCollection
-
-    from vpopt.report.known_truth import outline
-
-    segments = []
-    for (p0, t0), (p1, t1) in outline(truth):
-        shift = p0 % 360.0 - p0
-        segments += [((p0 + s, t0), (p1 + s, t1)) for s in (shift - 360, shift, shift + 360)]
-    ax.add_collection(LineCollection(segments, colors=color, linestyles="--", linewidths=1.3,
-                                     zorder=3, label="hidden by the scene (ray cast)"
-                                     if legend else None))
-
-
 def plane_figure(a: Analysis, prov: Provenance, surface: Surface | None = None,
                  recommended: tuple[float, float, float] | None = None,
                  truth: Any = None) -> Figure:
@@ -219,13 +202,15 @@ def plane_figure(a: Analysis, prov: Provenance, surface: Surface | None = None,
     if surface.worse is not None:  # only when best.json has the map: else as before
         _worse_region(top, surface.worse, True, "white")
     if truth is not None:  # only for a scene whose obstacles hide a target
-        _hidden_outline(top, truth, True, "cyan")
+        from vpopt.report.known_truth import draw_outline
+
+        draw_outline(top, truth, True, "cyan")
     _plane_axes(top, a, recommended, legend=True)
     _surface_panel(fig, bottom, surface, surface.sd, "posterior sd (latent)", "magma")
     if surface.worse is not None:
         _worse_region(bottom, surface.worse, False, "0.25")
     if truth is not None:
-        _hidden_outline(bottom, truth, False, "cyan")
+        draw_outline(bottom, truth, False, "cyan")
     bottom.set_title("its uncertainty: the posterior sd of the mean score, noise removed",
                      fontsize=8)
     _plane_axes(bottom, a, recommended, legend=False)
