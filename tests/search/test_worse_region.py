@@ -178,11 +178,13 @@ def test_plane_plot_without_a_worse_region_is_unchanged(monkeypatch):
 
     folder = ROOT / "reports" / "sphere-standard"
     data = load_report(folder)
-    assert "worse_region" not in data.best
+    committed = (folder / "plots" / "plane.svg").read_bytes()
+    assert "worse_region" in data.best and _plane_svg(data) == committed
+    data.best.pop("worse_region")  # a best.json from before the map: drawn without it
     calls = []
     monkeypatch.setattr(plots, "_worse_region", lambda *a: calls.append(a))
-    assert _plane_svg(data) == (folder / "plots" / "plane.svg").read_bytes()
-    assert calls == []
+    without = _plane_svg(data)
+    assert calls == [] and without != committed
     data.best["worse_region"] = {"level": 0.95, "delta": 0.5, "share": 0.01, "cells": [
         [357.5, 362.5, 30.0, 32.5]], "trials_inside": []}
     _plane_svg(data)
