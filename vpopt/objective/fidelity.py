@@ -42,7 +42,12 @@ from pathlib import Path
 from vpopt.objective.base import Objective, RunSpec
 from vpopt.objective.budget import Budget, get_budget
 from vpopt.objective.cache import load_json, run_key, save_json
-from vpopt.objective.pixel_probe import FAST_SETTINGS, ProbeSettings, pixel_probe_details
+from vpopt.objective.pixel_probe import (
+    FAST_SETTINGS,
+    ProbeSettings,
+    pixel_probe_details,
+    simulate_rollouts,
+)
 from vpopt.objective.result import RunResult, package_versions
 from vpopt.scene.viewpoint import Viewpoint
 
@@ -110,8 +115,6 @@ class PixelProbeRung(Rung):
         if done is not None:
             return done
         path, key = self._path(spec, viewpoint, seed)
-        from vpopt.objective.pixel_probe import simulate_rollouts
-
         misses = simulate_rollouts.cache_info().misses
         row = pixel_probe_details(spec.scene, [viewpoint], int(seed), self.settings)[0]
         # The seed's rollouts are simulated once per process and shared by every view
