@@ -109,5 +109,22 @@ def test_compute_spent_counts_a_run_listed_twice_once():
                          "cache_key": ["a", "a", "b", "s"],
                          "compute_s": [100.0, 100.0, 50.0, 2.0]})
     assert compute_spent(runs) == {"runs": 2, "runs_s": 150.0, "screen": 1,
-                                   "screen_s": 2.0, "total_s": 152.0}
+                                   "screen_s": 2.0, "total_s": 152.0,
+                                   "stages": {"search": {"runs": 1, "s": 100.0},
+                                              "confirm": {"runs": 1, "s": 50.0}}}
+    one_stage = runs[runs["stage"] == "confirm"]
+    assert "stages" not in compute_spent(one_stage)  # nothing to split
     assert compute_spent(runs.drop(columns="compute_s")) == {}  # an old runs.csv
+
+
+def test_compute_time_says_where_the_compute_went():
+    import pandas as pd
+
+    from vpopt.report.provenance import Provenance, compute_spent
+
+    runs = pd.DataFrame({"stage": ["search"] * 3 + ["confirm"] * 2 + ["screen"],
+                         "cache_key": list("abcdes"),
+                         "compute_s": [3600.0, 3600.0, 3600.0, 1800.0, 1800.0, 30.0]})
+    text = Provenance(budget="standard", spent=compute_spent(runs)).spent_text()
+    assert text.startswith("4.01 h of compute (5 runs 4.00 h (search 3 runs 3.00 h, "
+                           "confirm 2 runs 60.0 min), a screen of 1 runs 30 s")

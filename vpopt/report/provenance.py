@@ -86,7 +86,9 @@ class Provenance:
     def spent_text(self) -> str:
         """How long the runs took when computed: ``"3.21 h of compute (88 runs ...)"``."""
         sp = self.spent
-        parts = [f"{sp['runs']} runs {_duration(sp['runs_s'])}"]
+        by = sp.get("stages") or {}
+        split = ", ".join(f"{st} {v['runs']} runs {_duration(v['s'])}" for st, v in by.items())
+        parts = [f"{sp['runs']} runs {_duration(sp['runs_s'])}" + (f" ({split})" if by else "")]
         if sp.get("screen"):
             parts.append(f"a screen of {sp['screen']} runs {_duration(sp['screen_s'])}")
         return (f"{_duration(sp['total_s'])} of compute ({', '.join(parts)}; each run once, "
@@ -136,7 +138,10 @@ def compute_spent(runs: pd.DataFrame) -> dict[str, Any]:
     """What a study's runs cost, from ``runs.csv``'s ``compute_s`` over its distinct runs
     (a run listed by the search and the confirm stage counts once, by ``cache_key``),
     the screen's rows (``stage = "screen"``) apart. ``{}`` for a runs table from before
-    ``compute_s`` existed."""
+    ``compute_s`` existed. A study with more than one stage of runs also gets
+    ``stages``: ``{stage: {"runs", "s"}}`` in the table's order, a run listed twice
+    counted in its first row's stage (the search's, when the confirm stage reused it):
+    where the compute went, e.g. the search against the confirm race."""
     if "compute_s" not in runs.columns:
         return {}
     distinct = runs.drop_duplicates("cache_key") if "cache_key" in runs.columns else runs
@@ -148,6 +153,12 @@ def compute_spent(runs: pd.DataFrame) -> dict[str, Any]:
     if is_screen.any():
         out.update(screen=int(is_screen.sum()), screen_s=float(seconds[is_screen].sum()))
     out["total_s"] = out["runs_s"] + out.get("screen_s", 0.0)
+    if "stage" in distinct.columns:
+        stages = distinct["stage"][~is_screen].astype(str)
+        if stages.nunique() > 1:
+            out["stages"] = {st: {"runs": int((stages == st).sum()),
+                                  "s": float(seconds[~is_screen][stages == st].sum())}
+                             for st in dict.fromkeys(stages)}
     return out
 
 

@@ -1,0 +1,136 @@
+"""The known-truth study's targets, read off the two committed reports (issue 23).
+
+``reports/occluded-standard`` (the plain sphere study) and ``reports/occluded-mf`` (the
+multi-fidelity one) answer the same question on ``scenes/occluded-wall.toml``, where a
+wall hides targets from a known region. Nothing is computed here: every figure comes
+from what ``vpopt report`` wrote (``best.json``, ``known_truth.json``, ``runs.csv``), so
+the table is what a reviewer gets from the committed files. Per study:
+
+- the decision (``best.json``'s statement and verdict) and whether the chosen view sees
+  every target (ray cast, ``known_truth.json``'s ``recommendation``);
+- the worse-region map's coverage of the hidden region, overall and where all four
+  targets are hidden (the core, where the construction check measured a gap of 6.9 δ:
+  ``reports/occluded-wall-check``), and its false-flag share of the views that see
+  every target (targets: coverage >= 0.8, false flags <= 0.05);
+- the CPU seconds by stage from ``runs.csv``'s ``compute_s``: each distinct run once (a
+  confirm run that repeats a search run is not paid twice), the screen's rows apart;
+
+then the multi-fidelity study's compute over the plain study's, in all and for the search
+stages alone (screen plus trials against trials: where the cheap fidelity acts). A study
+whose report is not there yet, or has no decision yet, is printed as such.
+
+    python -P benchmarks/bench_known_truth.py     # seconds; writes known-truth-results/
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import Any
+
+import pandas as pd
+
+from vpopt.report.provenance import compute_spent
+
+ROOT = Path(__file__).resolve().parents[1]
+OUT = Path(__file__).resolve().parent / "known-truth-results"
+STUDIES = {"plain": ROOT / "reports" / "occluded-standard",
+           "multi-fidelity": ROOT / "reports" / "occluded-mf"}
+STAGES = ("screen", "search", "confirm")
+
+
+def stage_seconds(runs: pd.DataFrame) -> dict[str, dict[str, float]]:
+    """``{stage: {"runs", "cpu_s"}}`` over distinct runs, by the report's own accounting
+    (:func:`vpopt.report.provenance.compute_spent`: a run listed twice counts once, in
+    its first row's stage, the search's when the confirm stage reused it)."""
+    spent = compute_spent(runs)
+    by = spent.get("stages") or {}
+    out = {"screen": {"runs": spent.get("screen", 0), "cpu_s": spent.get("screen_s", 0.0)}}
+    for stage in STAGES[1:]:
+        v = by.get(stage, {"runs": 0, "s": 0.0})
+        out[stage] = {"runs": v["runs"], "cpu_s": v["s"]}
+    if not by:  # one stage only: all of it is that stage
+        only = str(runs.loc[runs["stage"] != "screen", "stage"].iloc[0]) if spent["runs"] else ""
+        if only in out:
+            out[only] = {"runs": spent["runs"], "cpu_s": spent["runs_s"]}
+    return out
+
+
+def read_study(folder: Path) -> dict[str, Any]:
+    """One study's figures, or ``{"missing": why}``."""
+    best, truth, runs = (folder / n for n in ("best.json", "known_truth.json", "runs.csv"))
+    if not runs.exists():
+        return {"missing": f"no {runs.relative_to(ROOT)} (the study has not been reported)"}
+    stages = stage_seconds(pd.read_csv(runs))
+    out: dict[str, Any] = {"stages": stages,
+                           "total_cpu_s": sum(s["cpu_s"] for s in stages.values()),
+                           "search_cpu_s": stages["screen"]["cpu_s"] + stages["search"]["cpu_s"]}
+    rec = json.loads(best.read_text()).get("recommendation") if best.exists() else None
+    out["decision"] = None if rec is None else {
+        "statement": rec.get("statement"), "verdict": rec.get("verdict"),
+        "viewpoint": rec.get("viewpoint")}
+    if truth.exists():
+        t = json.loads(truth.read_text())
+        seen = t.get("recommendation") or {}
+        out["truth"] = {"coverage": t["coverage_of_hidden"],
+                        "coverage_all_hidden": _all_hidden(t),
+                        "false_flags": t["false_flag_share_of_clear"],
+                        "hidden_share": t["hidden_share"],
+                        "chosen_hides": seen.get("targets_hidden")}
+    return out
+
+
+def _all_hidden(truth: dict[str, Any]) -> float | None:
+    by = truth.get("coverage_by_targets_hidden") or {}
+    return by[max(by, key=int)] if by else None
+
+
+def _pct(x: float | None) -> str:
+    return "–" if x is None else f"{100 * x:.1f}%"
+
+
+def table(results: dict[str, dict[str, Any]]) -> str:
+    lines = ["| study | decision | chosen view sees every target | coverage of hidden "
+             "(all 4 hidden) | false flags | screen | search | confirm | CPU s in all |",
+             "|---|---|---|---|---|---|---|---|---|"]
+    for name, r in results.items():
+        if "missing" in r:
+            lines.append(f"| {name} | {r['missing']} |" + " – |" * 7)
+            continue
+        d, t, s = r["decision"], r.get("truth", {}), r["stages"]
+        said = "not decided yet" if d is None else d["statement"]
+        hides = t.get("chosen_hides")
+        sees = "–" if hides is None else ("yes" if not hides else f"no: {', '.join(hides)}")
+        cells = [f"{s[k]['runs']} runs, {s[k]['cpu_s']:,.0f} s" for k in STAGES]
+        lines.append(f"| {name} | {said} | {sees} | {_pct(t.get('coverage'))} "
+                     f"({_pct(t.get('coverage_all_hidden'))}) | {_pct(t.get('false_flags'))} | "
+                     + " | ".join(cells) + f" | {r['total_cpu_s']:,.0f} |")
+    return "\n".join(lines)
+
+
+def ratios(results: dict[str, dict[str, Any]]) -> dict[str, float] | None:
+    """The multi-fidelity study's CPU seconds over the plain study's (target: <= 1/3)."""
+    plain, mf = results["plain"], results["multi-fidelity"]
+    if "missing" in plain or "missing" in mf or not plain["total_cpu_s"]:
+        return None
+    return {"total": mf["total_cpu_s"] / plain["total_cpu_s"],
+            "search": mf["search_cpu_s"] / plain["search_cpu_s"]}
+
+
+def main() -> None:
+    results = {name: read_study(folder) for name, folder in STUDIES.items()}
+    text = table(results)
+    ratio = ratios(results)
+    if ratio is not None:
+        text += (f"\n\nmulti-fidelity / plain CPU seconds: {ratio['total']:.2f} in all "
+                 f"(target <= 0.33), {ratio['search']:.2f} for the search stages "
+                 "(screen + trials against trials)")
+    print(text)
+    OUT.mkdir(exist_ok=True)
+    (OUT / "known-truth.md").write_text(text + "\n")
+    (OUT / "known-truth.json").write_text(
+        json.dumps({"studies": results, "ratio": ratio}, indent=2) + "\n")
+
+
+if __name__ == "__main__":
+    main()
