@@ -128,3 +128,21 @@ def test_compute_time_says_where_the_compute_went():
     text = Provenance(budget="standard", spent=compute_spent(runs)).spent_text()
     assert text.startswith("4.01 h of compute (5 runs 4.00 h (search 3 runs 3.00 h, "
                            "confirm 2 runs 60.0 min), a screen of 1 runs 30 s")
+
+
+@pytest.mark.parametrize("key, attempts", [("4ebfa7d6cb2b5b7b", 1), ("932ba0567e2aa764", 3)])
+def test_compute_s_counts_the_vae_attempts_that_collapsed(key, attempts):
+    """Two committed standard runs: one whose first VAE collapsed and was retrained, one
+    whose three attempts all collapsed (scored image-blind). Their ``timings`` hold only
+    the kept attempt (or only the data stage), so the retries' seconds must be added."""
+    import json
+    from pathlib import Path
+
+    from vpopt.experiment.records import compute_seconds
+
+    path = Path(__file__).resolve().parents[2] / "reports" / "standard-runs" / key
+    record = json.loads((path / "result.json").read_text().split("\n", 1)[1])
+    retries = record["controller"]["vae_collapses"]
+    assert len(retries) == attempts and all(c["seconds"] > 60 for c in retries)
+    assert compute_seconds(record) == pytest.approx(
+        sum(record["timings"].values()) + sum(c["seconds"] for c in retries))

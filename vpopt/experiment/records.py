@@ -75,12 +75,17 @@ def compute_seconds(record: dict[str, Any]) -> float:
     """A run's compute seconds, as its objective timed it (kept when served from a
     cache): ``timings.total`` if given, else the sum of its stages' timings (the world
     model's ``data``, ``vae``, ...; the pixel probe's ``simulate_s``, ...), else the
-    wall seconds of the call."""
+    wall seconds of the call. The seconds of VAE attempts that collapsed and were
+    retrained (``controller.vae_collapses``, the pipeline's recorded retry rule) are
+    added: ``timings.vae`` is the attempt that was kept, and a retry is part of the
+    run's cost."""
     timings = record.get("timings") or {}
+    retries = sum(float(c.get("seconds") or 0.0)
+                  for c in (record.get("controller") or {}).get("vae_collapses") or ())
     if "total" in timings:
-        return float(timings["total"])
+        return float(timings["total"]) + retries
     stages = [float(v) for v in timings.values() if isinstance(v, int | float)]
-    return float(sum(stages)) if stages else float(record.get("wall_s") or 0.0)
+    return (float(sum(stages)) if stages else float(record.get("wall_s") or 0.0)) + retries
 
 
 def run_row(record: dict[str, Any], *, study: str, stage: str, trial: int | None = None,
