@@ -235,6 +235,36 @@ def test_a_proposal_is_a_pure_function_of_the_trials(kind):
         assert [redo["theta"], redo["phi"]] == pytest.approx(p)
 
 
+def _study_with_a_retry(kind: str, killed_at: int | None, n: int = 9) -> list[tuple]:
+    """``n`` complete trials of the wrapped peak; trial ``killed_at`` is failed as a killed
+    process leaves it and re-queued by vpopt's recovery, whose retry then completes."""
+    from vpopt.search.storage import retry_trial
+
+    study = optuna.create_study(direction="maximize",
+                                sampler=SAMPLER_KINDS[kind](seed=3, n_startup_trials=4,
+                                                            n_candidates=256))
+    hill = LANDSCAPES["wrapped_peak"]
+    while len(study.get_trials(states=(optuna.trial.TrialState.COMPLETE,))) < n:
+        t = study.ask()
+        theta, phi = t.suggest_float("theta", 0, 360), t.suggest_float("phi", 10, 85)
+        if t.number == killed_at:
+            study.tell(t, state=optuna.trial.TrialState.FAIL)
+            retry_trial(study, study._storage.get_trial(t._trial_id))
+            continue
+        study.tell(t, hill.noisy_score(theta, phi, 1)[0])
+    done = study.get_trials(states=(optuna.trial.TrialState.COMPLETE,))
+    return [(round(t.params["theta"], 9), round(t.params["phi"], 9)) for t in done]
+
+
+@kinds
+@pytest.mark.parametrize("killed_at", [2, 5])  # a startup (Sobol) trial and a GP trial
+def test_a_resumed_study_proposes_what_the_uninterrupted_one_did(kind, killed_at):
+    """A trial killed and retried takes a trial number without a proposal; the trials after
+    it must still get the uninterrupted study's points (else the run records a killed
+    study had already computed for them are left behind)."""
+    assert _study_with_a_retry(kind, killed_at) == _study_with_a_retry(kind, None)
+
+
 def test_botorch_sampler_finds_the_wrapped_optimum():
     """BoTorch's GP on the unit vector wraps pan too: within 15 degrees after 25 trials."""
     landscape = LANDSCAPES["wrapped_peak"]
