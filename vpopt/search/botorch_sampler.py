@@ -24,9 +24,9 @@ It exists to be measured beside the default (``benchmarks/bench_search.py``,
 ``dev`` extra has it), imported only when this sampler is made.
 
 RNG ownership is the parent's: each proposal draws from generators seeded by
-``(seed, trial.number)``; torch's global generator is forked and seeded for the
-proposal, then restored, so the proposal is a function of (seed, trial number, complete
-trials) and the caller's torch random stream is untouched. The fit runs on one thread so
+``(seed, proposal_index(trial))`` (the trial number less earlier retries); torch's
+global generator is forked and seeded for the proposal, then restored, so the proposal is
+a function of (seed, that index, complete trials) and the caller's torch random stream is untouched. The fit runs on one thread so
 its floating-point result does not depend on the caller's thread settings.
 """
 
