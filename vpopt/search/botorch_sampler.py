@@ -1,7 +1,7 @@
 """``SphereBoTorchSampler``: the sphere search with BoTorch's model and acquisitions.
 
 The same proposal scheme as :class:`vpopt.search.sampler.SphereGPSampler` (Sobol start
-indexed by trial number, every ``explore_every``-th trial a global step, the rest local
+indexed by proposal index, every ``explore_every``-th trial a global step, the rest local
 steps over Sobol candidates plus trust regions around the best trials), with the model and
 the acquisition taken from BoTorch instead of scikit-learn and hand-written UCB:
 
@@ -26,8 +26,9 @@ It exists to be measured beside the default (``benchmarks/bench_search.py``,
 RNG ownership is the parent's: each proposal draws from generators seeded by
 ``(seed, proposal_index(trial))`` (the trial number less earlier retries); torch's
 global generator is forked and seeded for the proposal, then restored, so the proposal is
-a function of (seed, that index, complete trials) and the caller's torch random stream is untouched. The fit runs on one thread so
-its floating-point result does not depend on the caller's thread settings.
+a function of (seed, that index, complete trials) and the caller's torch random stream
+is untouched. The fit runs on one thread so its floating-point result does not depend on
+the caller's thread settings.
 """
 
 from __future__ import annotations

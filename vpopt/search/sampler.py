@@ -8,10 +8,10 @@ unit vector, so pan wraps and neighbourhoods are spherical.
 One proposal:
 
 1. While fewer than ``n_startup_trials`` trials are complete, return point
-   ``trial.number`` of the zone's scrambled Sobol sequence (area-uniform on the sphere).
-   Indexing by trial number, not by a counter, keeps workers that share a study from
-   proposing the same point.
-2. Otherwise every ``explore_every``-th trial (by number) is a *global step*: the point
+   :func:`proposal_index` (the trial number less earlier retries) of the zone's scrambled
+   Sobol sequence (area-uniform on the sphere). Indexing by the trial, not by a counter,
+   keeps workers that share a study from proposing the same point.
+2. Otherwise every ``explore_every``-th trial (by proposal index) is a *global step*: the point
    of largest latent posterior sd under a GP whose length scale is fixed at
    ``explore_lengthscale`` degrees (signal and noise fitted). Under that model a cap
    with no trial in it is uncertain whatever a broad hill elsewhere says, so these
