@@ -38,6 +38,7 @@ Measured in ``benchmarks/bench_search.py`` (``docs/search.md``).
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from typing import Any
 
 import numpy as np
@@ -54,13 +55,14 @@ from vpopt.search.space import PAN, RADIUS, TILT, Zone
 ACQUISITIONS = ("ucb", "ei")
 
 
-def proposal_index(study: Study, trial: FrozenTrial) -> int:
+def proposal_index(trials: Sequence[FrozenTrial], trial: FrozenTrial) -> int:
     """``trial.number`` less the retries (trials re-queued for a failed one, Optuna's
-    ``failed_trial`` system attribute) numbered before it: the index of the proposal an
-    uninterrupted study would have made with this trial. Unique across workers, since a
-    retry carries its failed trial's parameters and asks the sampler nothing."""
+    ``failed_trial`` system attribute) among ``trials`` numbered before it: the index of
+    the proposal an uninterrupted study would have made with this trial. Unique across
+    workers, since a retry carries its failed trial's parameters and asks the sampler
+    nothing."""
     retries = sum(t.number < trial.number and "failed_trial" in t.system_attrs
-                  for t in study.get_trials(deepcopy=False))
+                  for t in trials)
     return trial.number - retries
 
 
@@ -83,16 +85,16 @@ class SphereGPSampler(BaseSampler):
     the first suggest of a relative parameter, :meth:`sample_relative` once; parameters
     outside the relative space go through :meth:`sample_independent`; finally
     :meth:`after_trial`. The sampler keeps *no* mutable random state of its own: each
-    proposal draws from a fresh generator seeded by ``(seed, proposal_index(trial))``, so a
-    proposal is a pure function of the seed, that index and the complete trials,
+    proposal draws from a fresh generator seeded by ``(seed, proposal_index(...))``, so
+    a proposal is a pure function of the seed, that index and the complete trials,
     whatever the call order, the number of workers or a restart in between. The index is
     the trial number less the retries numbered before it: a killed trial's retry takes a
     number without a proposal, and indexing by the bare number would shift every later
     proposal, so a resumed study would leave the uninterrupted one's path (and the run
-    records it had already computed) behind. The one
-    stateful RNG is the ``RandomSampler(seed)`` that samples parameters other than
-    pan/tilt/radius. :meth:`reseed_rng` (called by ``Study.optimize(n_jobs>1)``) draws a
-    new base seed from the OS and gives up that determinism.
+    records it had already computed) behind. The one stateful RNG is the
+    ``RandomSampler(seed)`` that samples parameters other than pan/tilt/radius.
+    :meth:`reseed_rng` (called by ``Study.optimize(n_jobs>1)``) draws a new base seed
+    from the OS and gives up that determinism.
 
     The relative space is pan and tilt (the ``FloatDistribution`` named ``theta`` and
     ``phi``, non-log, no step) plus ``radius`` if present. Before any trial is complete
@@ -143,15 +145,15 @@ class SphereGPSampler(BaseSampler):
         if not search_space:
             return {}
         zone = _zone(search_space)
-        complete = study.get_trials(deepcopy=False, states=(TrialState.COMPLETE,))
-        complete = [t for t in complete if all(n in t.params for n in search_space)]
-        index = proposal_index(study, trial)
+        trials = study.get_trials(deepcopy=False)  # one read of the storage per proposal
+        has_space = [t for t in trials if all(n in t.params for n in search_space)]
+        complete = [t for t in has_space if t.state == TrialState.COMPLETE]
+        index = proposal_index(trials, trial)
         if len(complete) < max(self._n_startup, 1):
             point = zone.qmc_point(index, self._seed)
         else:
-            running = study.get_trials(deepcopy=False, states=(TrialState.RUNNING,))
-            pending = [t for t in running
-                       if t.number != trial.number and all(n in t.params for n in search_space)]
+            pending = [t for t in has_space
+                       if t.state == TrialState.RUNNING and t.number != trial.number]
             point = self._propose(zone, complete, pending, index)
         return _params(point, search_space)
 
@@ -163,7 +165,8 @@ class SphereGPSampler(BaseSampler):
             spans = {PAN: ((lo, hi), (45.0, 46.0), (1.0, 1.0)),
                      TILT: ((0.0, 360.0), (lo, hi), (1.0, 1.0)),
                      RADIUS: ((0.0, 360.0), (45.0, 46.0), (lo, hi))}[param_name]
-            point = Zone(*spans).qmc_point(proposal_index(study, trial), self._seed)
+            index = proposal_index(study.get_trials(deepcopy=False), trial)
+            point = Zone(*spans).qmc_point(index, self._seed)
             return float(point[(PAN, TILT, RADIUS).index(param_name)])
         return self._independent.sample_independent(study, trial, param_name,
                                                     param_distribution)
