@@ -15,8 +15,9 @@ the table is what a reviewer gets from the committed files. Per study:
 - the CPU seconds by stage from ``runs.csv``'s ``compute_s``: each distinct run once (a
   confirm run that repeats a search run is not paid twice), the screen's rows apart;
 
-then the multi-fidelity study's compute over the plain study's, in all and for the search
-stages alone (screen plus trials against trials: where the cheap fidelity acts). A study
+then the multi-fidelity study's compute over the plain study's, in all and for the stages
+that map the sphere (screen, trials and the map checks, :mod:`vpopt.search.map_checks`,
+against the plain study's trials: where the cheap fidelity acts). A study
 whose report is not there yet, or has no decision yet, is printed as such.
 
     python -P benchmarks/bench_known_truth.py     # seconds; writes known-truth-results/
@@ -36,7 +37,7 @@ ROOT = Path(__file__).resolve().parents[1]
 OUT = Path(__file__).resolve().parent / "known-truth-results"
 STUDIES = {"plain": ROOT / "reports" / "occluded-standard",
            "multi-fidelity": ROOT / "reports" / "occluded-mf"}
-STAGES = ("screen", "search", "confirm")
+STAGES = ("screen", "search", "confirm", "check")
 
 
 def stage_seconds(runs: pd.DataFrame) -> dict[str, dict[str, float]]:
@@ -64,7 +65,8 @@ def read_study(folder: Path) -> dict[str, Any]:
     stages = stage_seconds(pd.read_csv(runs))
     out: dict[str, Any] = {"stages": stages,
                            "total_cpu_s": sum(s["cpu_s"] for s in stages.values()),
-                           "search_cpu_s": stages["screen"]["cpu_s"] + stages["search"]["cpu_s"]}
+                           "search_cpu_s": sum(stages[k]["cpu_s"]
+                                               for k in ("screen", "search", "check"))}
     rec = json.loads(best.read_text()).get("recommendation") if best.exists() else None
     out["decision"] = None if rec is None else {
         "statement": rec.get("statement"), "verdict": rec.get("verdict"),
@@ -91,11 +93,12 @@ def _pct(x: float | None) -> str:
 
 def table(results: dict[str, dict[str, Any]]) -> str:
     lines = ["| study | decision | chosen view sees every target | coverage of hidden "
-             "(all 4 hidden) | false flags | screen | search | confirm | CPU s in all |",
-             "|---|---|---|---|---|---|---|---|---|"]
+             "(all 4 hidden) | false flags | screen | search | confirm | map checks | "
+             "CPU s in all |",
+             "|---|---|---|---|---|---|---|---|---|---|"]
     for name, r in results.items():
         if "missing" in r:
-            lines.append(f"| {name} | {r['missing']} |" + " – |" * 7)
+            lines.append(f"| {name} | {r['missing']} |" + " – |" * 8)
             continue
         d, t, s = r["decision"], r.get("truth", {}), r["stages"]
         said = "not decided yet" if d is None else d["statement"]
@@ -124,7 +127,7 @@ def main() -> None:
     if ratio is not None:
         text += (f"\n\nmulti-fidelity / plain CPU seconds: {ratio['total']:.2f} in all "
                  f"(target <= 0.33), {ratio['search']:.2f} for the search stages "
-                 "(screen + trials against trials)")
+                 "(screen + trials + map checks against trials: what maps the region)")
     print(text)
     OUT.mkdir(exist_ok=True)
     (OUT / "known-truth.md").write_text(text + "\n")

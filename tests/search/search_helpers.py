@@ -15,6 +15,13 @@ import optuna
 
 ROOT = Path(__file__).resolve().parents[2]
 SYNTHETIC = Path(__file__).with_name("synthetic.toml")
+MF_SCREEN = "vpopt.objective.synthetic:wrapped_peak_screen"
+#: a small multi-fidelity study: 8 decision trials after a 64-point screen; with
+#: explore_lengthscale 20 the default zone needs >= 43 screen points
+MF_STUDY = {"n_trials": 8, "warm_start": False, "sampler__n_startup_trials": 4,
+            "sampler__explore_lengthscale": 20.0, "confirm__n_candidates": 1,
+            "fidelities__screen": MF_SCREEN, "fidelities__screen_points": 64,
+            "fidelities__decision": "objective"}
 
 
 def _value(v: Any) -> str:

@@ -12,7 +12,7 @@ import json
 import numpy as np
 import pandas as pd
 import pytest
-from search_helpers import calls, snapshot, sqlite_url, write_study
+from search_helpers import MF_SCREEN, MF_STUDY, calls, snapshot, sqlite_url, write_study
 
 from vpopt.experiment.records import RUN_COLUMNS
 from vpopt.objective import synthetic
@@ -24,16 +24,15 @@ from vpopt.search.prior import ScreenPrior, fit_scale
 from vpopt.search.space import SearchSpace
 from vpopt.search.study import run_study
 
-SCREEN = "vpopt.objective.synthetic:wrapped_peak_screen"
-#: explore_lengthscale 20: the default zone then needs >= 43 screen points (64 given)
-MF = {"n_trials": 8, "warm_start": False, "sampler__n_startup_trials": 4,
-      "sampler__explore_lengthscale": 20.0, "confirm__n_candidates": 1,
-      "fidelities__screen": SCREEN, "fidelities__screen_points": 64,
-      "fidelities__decision": "objective"}
+SCREEN, MF = MF_SCREEN, MF_STUDY
 
 
 def _mf_study(tmp_path, **changes):
     return write_study(tmp_path, **{**MF, **changes})
+
+
+def best_note(result):
+    return json.loads(result.best_json.read_text())["worse_region_note"]
 
 
 def _run(path, **overrides):
@@ -56,7 +55,9 @@ def test_study_maps_the_screen_then_searches_and_names_the_rungs(finished):
     assert table.phi.between(10, 85).all() and table.theta.between(0, 360).all()
     runs = pd.read_csv(result.runs_csv)
     assert list(runs.columns) == RUN_COLUMNS
+    # no map checks: the synthetic objective has no references, so no δ and no map
     assert runs.stage.value_counts().to_dict() == {"screen": 64, "search": 16, "confirm": 8}
+    assert "confirm.delta" in best_note(result)
     assert (runs.stage.iloc[-64:] == "screen").all()  # after the decision rung's rows
     assert (runs[runs.stage != "screen"].objective != SCREEN).all()
     best = json.loads(result.best_json.read_text())

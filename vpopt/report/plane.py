@@ -39,6 +39,8 @@ class Surface:
     note: str
     #: ``best.json``'s ``worse_region`` record (:mod:`vpopt.search.worse_region`), if any.
     worse: dict[str, Any] | None = None
+    #: a multi-fidelity study's map checks (``stage = "check"``), fitted with the trials
+    checks: np.ndarray | None = None
 
 
 def trial_points(runs: pd.DataFrame) -> tuple[np.ndarray, np.ndarray]:
@@ -79,6 +81,9 @@ def posterior_surface(data: ReportData, runs: pd.DataFrame) -> Surface | None:
         from vpopt.search.gp import SphereGP
     except ImportError:  # scikit-learn missing: the plot shows the points only
         return None
+    n_trials = len(values)
+    checks, check_values = check_points(runs)
+    points, values = np.vstack([points, checks]), np.append(values, check_values)
     zone = _zone(data, points)
     theta = np.arange(0.0, 360.0 + PAN_STEP / 2, PAN_STEP)
     phi = np.linspace(zone.tilt[0], zone.tilt[1], TILT_STEPS)
@@ -92,10 +97,23 @@ def posterior_surface(data: ReportData, runs: pd.DataFrame) -> Surface | None:
     inside = np.array([zone.to_pan(t) is not None for t in mesh[:, 0]])
     mean = np.where(inside, mean, np.nan).reshape(tt.shape)
     sd = np.where(inside, sd, np.nan).reshape(tt.shape)
-    note = (f"sphere-GP posterior mean over {len(values)} trials (each the mean of its "
-            f"seeds){'' if prior is None else ' around the screen prior a + b s(x)'}, "
-            f"radius {radius:g} m")
-    return Surface(tt, pp, mean, sd, points, values, note, worse_region(data))
+    with_checks = f" and {len(checks)} map checks" if len(checks) else ""
+    note = (f"sphere-GP posterior mean over {n_trials} trials{with_checks} (each the mean "
+            f"of its seeds){'' if prior is None else ' around the screen prior a + b s(x)'}"
+            f", radius {radius:g} m")
+    return Surface(tt, pp, mean, sd, points[:n_trials], values[:n_trials], note,
+                   worse_region(data), checks if len(checks) else None)
+
+
+def check_points(runs: pd.DataFrame) -> tuple[np.ndarray, np.ndarray]:
+    """``[theta, phi, radius]`` and the mean score of each map check (``stage = "check"``,
+    :mod:`vpopt.search.map_checks`); empty for every other study."""
+    if "stage" not in runs.columns or not (runs["stage"] == "check").any():
+        return np.zeros((0, 3)), np.zeros(0)
+    g = runs[runs["stage"] == "check"].groupby("candidate", sort=True).agg(
+        theta=("theta", "first"), phi=("phi", "first"), radius=("radius", "first"),
+        value=("score", "mean"))
+    return g[["theta", "phi", "radius"]].to_numpy(float), g["value"].to_numpy(float)
 
 
 def screen_prior(data: ReportData, zone: Any) -> Any:
@@ -144,8 +162,18 @@ def worse_region_text(record: dict[str, Any]) -> str:
            if noise.get("model") == "measured" else
            f"the noise it learned from the trial values ({sd}), which can be too small, "
            'and the region then too large (docs/search.md, "The worse region")')
-    return (f"{record['share']:.1%} of the searched zone is worse than the recommendation "
+    text = (f"{record['share']:.1%} of the searched zone is worse than the recommendation "
             f"by more than {record['delta']:.3g} with posterior probability >= "
             f"{record['level']:g}; {n} trial{'' if n == 1 else 's'} "
             f"lie{'s' if n == 1 else ''} in it. Sphere GP with {how}; the region is "
             "hatched on the plane plot.")
+    checks = record.get("checks") or []
+    if checks:
+        each = "; ".join(
+            f"{c['label']} θ = {c['viewpoint']['theta']:.1f}°, φ = {c['viewpoint']['phi']:.1f}°"
+            f" (screen {c['screen']:.3g}): {c['mean']:.3g} over {len(c['scores'])} seeds, "
+            f"{'in' if c['worse'] else 'not in'} the region" for c in checks)
+        text += (f" The map also fits {len(checks)} decision-rung checks placed after the "
+                 f"decision where the screen is lowest, to measure the screen's scale "
+                 f"there (they do not change the decision): {each}.")
+    return text

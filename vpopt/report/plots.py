@@ -148,6 +148,10 @@ def _surface_panel(fig: Figure, ax: Any, surface: Surface, values: np.ndarray,
     fig.colorbar(cs, ax=ax, label=label)
     ax.scatter(surface.points[:, 0] % 360.0, surface.points[:, 1], c="white", s=14,
                edgecolors="black", linewidths=0.5, label="evaluated trials")
+    if surface.checks is not None:  # a multi-fidelity study's map checks
+        ax.scatter(surface.checks[:, 0] % 360.0, surface.checks[:, 1], c="white", s=40,
+                   marker="D", edgecolors="black", linewidths=0.8,
+                   label="map checks (decision rung, where the screen is lowest)")
 
 
 def _worse_region(ax: Any, record: dict[str, Any], legend: bool, color: str) -> None:

@@ -186,6 +186,11 @@ class ConfirmConfig:
                  f"confirm.confidence must be in (0, 1), got {self.confidence!r}")
 
 
+#: ``[fidelities]`` fields that act only after the decision (the map's checks): not part
+#: of a study's identity, since they cannot make two studies' trials incomparable
+AFTER_THE_DECISION = ("map_checks",)
+
+
 @dataclass(frozen=True)
 class FidelityConfig:
     """A cheap screen rung mapped over the zone before the search (``[fidelities]``).
@@ -209,6 +214,10 @@ class FidelityConfig:
     use: str = doc(f"how the search's model uses the screen: {', '.join(FIDELITY_USES)} "
                    "(the GP's prior mean a + b s(x), a and b fitted on the trials)",
                    default="prior-mean")
+    map_checks: int = doc(
+        "decision-rung views run after the decision where the screen is lowest, so the "
+        "worse-region map's slope b is measured where the search never went (0: none; "
+        "vpopt.search.map_checks)", default=2)
 
     def __post_init__(self) -> None:
         given = any(getattr(self, f.name) != f.default for f in dataclasses.fields(self))
@@ -229,6 +238,10 @@ class FidelityConfig:
                  f"{', '.join(FIDELITY_USES)}, got {self.use!r}")
         require(1 <= self.screen_seeds <= 100,
                  f"fidelities.screen_seeds must be in [1, 100], got {self.screen_seeds!r}")
+        require(isinstance(self.map_checks, int) and not isinstance(self.map_checks, bool)
+                 and 0 <= self.map_checks <= 20,
+                 f"fidelities.map_checks must be an integer in [0, 20], got "
+                 f"{self.map_checks!r}")
         require(self.screen_points <= MAX_SCREEN_POINTS,
                  f"fidelities.screen_points must be <= {MAX_SCREEN_POINTS} (the screen's "
                  f"interpolant is a GP on every point), got {self.screen_points!r}")
@@ -298,7 +311,8 @@ class StudyConfig(ExperimentConfig):
                "budget": self.budget.to_dict(), "scene": self.scene.to_dict(),
                "seeds_per_trial": self.seeds_per_trial, "root_seed": self.root_seed}
         if self.fidelities.enabled:  # only then: an existing study's identity is unchanged
-            out["fidelities"] = dataclasses.asdict(self.fidelities)
+            out["fidelities"] = {k: v for k, v in dataclasses.asdict(self.fidelities).items()
+                                 if k not in AFTER_THE_DECISION}
         return out
 
     def to_dict(self) -> dict[str, Any]:

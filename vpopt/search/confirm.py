@@ -40,10 +40,10 @@ from vpopt.search import race
 from vpopt.search.config import StudyConfig
 from vpopt.search.decide import as_good_as_best, decide, statement
 from vpopt.search.gp import Candidate, SphereGP, recommend
+from vpopt.search.map_checks import map_stage
 from vpopt.search.space import PAN, RADIUS, TILT
 from vpopt.search.storage import worker_info
 from vpopt.search.tables import confirm_key, iter_runs
-from vpopt.search.worse_region import worse_region_record
 
 
 def _complete(study: optuna.Study, config: StudyConfig) -> tuple[np.ndarray, np.ndarray, list]:
@@ -212,7 +212,8 @@ def finalize(study: optuna.Study, config: StudyConfig, storage_url: str,
             **described[0], "verdict": "unconfirmed",
             "statement": f"{_where(described[0]['viewpoint'])} is the model's posterior-mean "
                          "argmax, not confirmed (confirm.n_candidates = 0)."}
-    _map_worse_region(config, report, points, values, trials, prior)
+    map_stage(study, config, report, (points, values, trials), screen, prior,
+              seeds[:config.seeds_per_trial], progress=progress)
     best = max(trials, key=lambda t: t.value)
     report["best_trial"] = {"number": best.number, "value": best.value,
                             "viewpoint": best.user_attrs.get("viewpoint"),
@@ -225,34 +226,6 @@ def finalize(study: optuna.Study, config: StudyConfig, storage_url: str,
     report["provenance"] = provenance(config, study, storage_url)
     write_json_atomic(config.report_dir / "best.json", report)
     return report
-
-
-def _map_worse_region(config: StudyConfig, report: dict[str, Any], points: np.ndarray,
-                      values: np.ndarray, trials: list, prior: Any = None) -> None:
-    """``best.json``'s ``worse_region``: where the GP, with each trial's noise measured
-    from its seeds, is 95% sure f is more than δ below the recommendation (the select
-    rule's δ, or the same default from the runs' references)."""
-    if len(values) < 3 or report["recommendation"] is None:
-        return
-    records = [r for t in trials for r in t.user_attrs.get("runs", [])]
-    try:
-        delta = (report["selection"]["delta"] if "selection" in report
-                 else race.resolve_delta(config, records)["delta"])
-    except ValueError as exc:
-        report["worse_region_note"] = f"no worse-region map: {exc}"
-        return
-    vp = report["recommendation"]["viewpoint"]
-    try:
-        report["worse_region"] = worse_region_record(
-            config.search.zone(), points, values, [vp["theta"], vp["phi"], vp["radius"]],
-            delta, config.sampler_seed(),
-            seed_scores=[[r["score"] for r in t.user_attrs.get("runs", [])] for t in trials],
-            trial_numbers=[t.number for t in trials], prior=prior)
-    except ValueError as exc:  # e.g. one seed per trial: the noise cannot be measured
-        report["worse_region_note"] = (
-            f"no worse-region map: {exc}; the map needs each trial's noise measured from "
-            "two or more seeds (the GP's learned noise was measured overconfident, "
-            "docs/search.md, 'The worse region')")
 
 
 def _confirm(study: optuna.Study, config: StudyConfig, seeds: list[int],

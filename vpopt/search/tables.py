@@ -2,7 +2,9 @@
 
 The Optuna storage is the source of truth: every COMPLETE trial holds its per-seed run
 records in ``user_attrs["runs"]``, and the confirm stage's runs are study user attributes
-``vpopt_confirm:<theta>:<phi>:<radius>:<seed>``. :func:`write_tables` rebuilds
+``vpopt_confirm:<theta>:<phi>:<radius>:<seed>`` (a multi-fidelity study's map checks,
+:mod:`vpopt.search.map_checks`, ``vpopt_check:...`` the same way, ``stage = "check"``,
+after the confirm rows). :func:`write_tables` rebuilds
 ``runs.csv`` and ``curves.csv`` (the layout and the writer of
 :mod:`vpopt.experiment.records`, shared with grids; ``stage`` = ``search`` or
 ``confirm``) from scratch, so the tables can hold neither lost nor duplicated rows (a
@@ -30,6 +32,7 @@ if TYPE_CHECKING:  # Optuna is imported where a study is read
     import optuna
 
 CONFIRM_PREFIX = "vpopt_confirm:"
+CHECK_PREFIX = "vpopt_check:"
 SCREEN_PREFIX = "vpopt_screen:"
 SEEDS_ATTR = "vpopt_seeds"
 
@@ -67,6 +70,11 @@ def iter_runs(study: optuna.Study, *, screen: bool = False) -> Iterator[dict[str
     for key in sorted(k for k in attrs if k.startswith(CONFIRM_PREFIX)):
         item = attrs[key]
         yield {"stage": "confirm", "trial": None, "candidate": item.get("candidate", ""),
+               "worker": item.get("worker") or {}, "datetime": item.get("datetime", ""),
+               "record": item["record"]}
+    for key in sorted(k for k in attrs if k.startswith(CHECK_PREFIX)):
+        item = attrs[key]
+        yield {"stage": "check", "trial": None, "candidate": f"check-{item['check'] + 1}",
                "worker": item.get("worker") or {}, "datetime": item.get("datetime", ""),
                "record": item["record"]}
     if not screen:
