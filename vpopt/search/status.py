@@ -21,6 +21,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import statistics
 from collections import defaultdict
 from pathlib import Path
@@ -174,12 +175,29 @@ def race_lines(study: Any, config: Any) -> list[str]:
         out.append(f"  the race is decided ({sel.reason})")
     else:
         more = sum(max(0, sel.next_n - len(table[i])) for i in sel.survivors)
-        most = "" if sel.max_stage is None else (
-            f"; with the variances seen so far it ends by {min(sel.max_stage, cfg.max_seeds)}"
-            " seeds per contestant at the latest")
         out.append(f"  undecided: the next stage needs {sel.next_n} seeds each ({more} more "
-                   f"runs){most}")
+                   f"runs){_at_most(sel, table, records, config)}")
     return out
+
+
+def _at_most(sel: Any, table: list[list[float]], records: list[Any], config: Any) -> str:
+    """The race's end with the variances seen so far, in seeds, runs and wall time (the
+    median run's ``compute_s``, ``n_jobs`` runs at a time)."""
+    import math
+
+    from vpopt.experiment.records import compute_seconds
+
+    if sel.max_stage is None:
+        return ""
+    last = min(sel.max_stage, config.confirm.max_seeds)
+    runs = sum(max(0, last - len(table[i])) for i in sel.survivors)
+    text = f"; with the variances seen so far it ends by {last} seeds each at the latest"
+    seconds = sorted(compute_seconds(r) for r in records)
+    if not runs or not seconds:
+        return text
+    batch = max(1, config.n_jobs if config.n_jobs > 0 else os.cpu_count() or 1)
+    hours = math.ceil(runs / batch) * statistics.median(seconds) / 3600
+    return text + f" ({runs} more runs, about {hours:.1f} h at the median run's time)"
 
 
 def decision_lines(config: Any) -> list[str]:
