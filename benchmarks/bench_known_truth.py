@@ -78,7 +78,7 @@ def read_study(folder: Path) -> dict[str, Any]:
                         "coverage_all_hidden": _all_hidden(t),
                         "false_flags": t["false_flag_share_of_clear"],
                         "hidden_share": t["hidden_share"],
-                        "chosen_hides": seen.get("targets_hidden")}
+                        "chosen_hides": seen.get("targets_hidden_by_obstacles")}
     return out
 
 
@@ -92,9 +92,9 @@ def _pct(x: float | None) -> str:
 
 
 def table(results: dict[str, dict[str, Any]]) -> str:
-    lines = ["| study | decision | chosen view sees every target | coverage of hidden "
-             "(all 4 hidden) | false flags | screen | search | confirm | map checks | "
-             "CPU s in all |",
+    lines = ["| study | decision | chosen view sees every target | coverage of the core, "
+             "all 4 hidden (of the whole hidden region) | false flags | screen | search | "
+             "confirm | map checks | CPU s in all |",
              "|---|---|---|---|---|---|---|---|---|---|"]
     for name, r in results.items():
         if "missing" in r:
@@ -105,8 +105,8 @@ def table(results: dict[str, dict[str, Any]]) -> str:
         hides = t.get("chosen_hides")
         sees = "–" if hides is None else ("yes" if not hides else f"no: {', '.join(hides)}")
         cells = [f"{s[k]['runs']} runs, {s[k]['cpu_s']:,.0f} s" for k in STAGES]
-        lines.append(f"| {name} | {said} | {sees} | {_pct(t.get('coverage'))} "
-                     f"({_pct(t.get('coverage_all_hidden'))}) | {_pct(t.get('false_flags'))} | "
+        lines.append(f"| {name} | {said} | {sees} | {_pct(t.get('coverage_all_hidden'))} "
+                     f"({_pct(t.get('coverage'))}) | {_pct(t.get('false_flags'))} | "
                      + " | ".join(cells) + f" | {r['total_cpu_s']:,.0f} |")
     return "\n".join(lines)
 

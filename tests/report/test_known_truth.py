@@ -84,8 +84,10 @@ def test_the_shares_are_area_weighted(occluded, truth):
     assert d["coverage_of_hidden"] == pytest.approx(0.505, abs=0.001)
     assert d["false_flag_share_of_clear"] == pytest.approx(0.0128, abs=0.0001)
     text = " ".join(K.truth_text(K.known_truth(occluded, PAN, TILT, 1.8, worse=record(mask))))
-    assert "covers 50.5% of the hidden region and flags 1.3% of the views that see every" \
-           " target" in text and "not met" in text
+    assert "and 50.5% of the whole hidden region; it flags 1.3% of the views that see " \
+           "every target" in text and "not met" in text
+    # the core (both right targets hidden) is half covered too: the target is not met
+    assert d["coverage_of_target_region"] < 0.8 and d["meets_targets"] is False
 
 
 def test_the_paper_scene_hides_nothing_and_casts_no_ray(monkeypatch):
@@ -126,5 +128,7 @@ def test_coverage_by_the_number_of_targets_hidden(occluded, truth):
     by = d["coverage_by_targets_hidden"]
     assert by["2"] == 1.0 and by["1"] == d["coverage_of_hidden"] < 1.0
     text = " ".join(K.truth_text(K.known_truth(occluded, PAN, TILT, 1.8, worse=record(core))))
-    assert "Where 2 or more targets are hidden at once (the region's core), it covers" \
-           " 100.0%" in text
+    assert "covers 100.0% of the region's core (where the obstacles hide the most " \
+           "targets at once: near_right and far_right)" in text
+    assert d["coverage_of_target_region"] == 1.0 and d["meets_targets"] is True  # no rim
+    assert "2 or more 100.0%" in text and f"1 or more {by['1']:.1%}" in text

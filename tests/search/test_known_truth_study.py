@@ -45,7 +45,7 @@ def test_an_occluded_scene_study_reports_the_known_truth(tmp_path):
     summary = (folder / "summary.md").read_text()
     assert "## Known truth: the hidden region" in summary
     assert "The scene's panel hides near_right and far_right from" in summary
-    assert f"covers {truth['coverage_of_hidden']:.1%} of the hidden region" in summary
+    assert f"and {truth['coverage_of_hidden']:.1%} of the whole hidden region" in summary
     assert "## Known truth" in (folder / "summary.html").read_text().replace("<h2>", "## ")
     data = load_report(folder)
     labels = [label for label, _ in view_targets(data, analyse(data))]

@@ -19,7 +19,10 @@ With ``W`` the map's flagged cells and ``|.|`` area on the sphere (a cell's
     coverage_of_hidden        = |W & hidden| / |hidden|
     false_flag_share_of_clear = |W & clear|  / |clear|
 
-The known-truth targets (issue 23): coverage >= 0.8 and false flags <= 0.05. Only a
+The known-truth targets (issue 23): coverage >= 0.8 of the core (``TARGET_REGION``: the
+cells where the obstacles hide the most targets at once, where the construction check
+measured the gap; the whole hidden region's coverage is given beside it) and false flags
+<= 0.05. Only a
 study's report whose scene has an obstacle hiding a target somewhere on the grid gets the
 section, the plane plot's outline, the hidden-region render and ``known_truth.json``;
 every other report is what it was (no ray cast runs for a scene without obstacles).
@@ -39,6 +42,13 @@ import numpy as np
 from vpopt.report.data import ReportData
 
 TARGETS = {"coverage_at_least": 0.8, "false_flag_at_most": 0.05}
+#: where the coverage target applies: the issue asks for 80% of the hidden area "where the
+#: measured gap exceeds delta", and the gap was measured where the obstacles hide every
+#: target (reports/occluded-wall-check: 10.70, 6.9 delta). Hiding the two right targets
+#: only cost 2.16 [-1.06, 5.15] (reports/occluded-check), not shown to exceed delta.
+TARGET_REGION = ("the core: the cells where the obstacles hide the most targets at once "
+                 "(every target, on occluded-wall), where the construction check measured "
+                 "the gap (reports/occluded-wall-check)")
 RULE = ("hidden: an obstacle hides at least one target that the scene without obstacles "
         "shows; clear: the view sees every target; ray cast from each cell's centre view")
 log = logging.getLogger("vpopt.report")
@@ -106,10 +116,12 @@ class KnownTruth:
     def to_dict(self) -> dict[str, Any]:
         """``known_truth.json``: the shares, the grid, and the hidden cells as rectangles."""
         hidden, worse = self.hidden, self.worse or {}
-        cov = ff = None
+        cov = ff = core = None
         if self.flagged is not None:
             cov = round(self.share(self.flagged, self.hidden), 6)
             ff = round(self.share(self.flagged, self.clear), 6)
+            counts = self.hidden_by.sum(axis=2)
+            core = round(self.share(self.flagged, counts == counts.max()), 6)
         theta, phi, names = self.hidden_view()
         return {
             "rule": RULE, "obstacles": list(self.obstacles),
@@ -127,9 +139,10 @@ class KnownTruth:
             "delta": worse.get("delta"), "level": worse.get("level"),
             "coverage_of_hidden": cov, "false_flag_share_of_clear": ff,
             "coverage_by_targets_hidden": self.coverage_by_count(),
+            "coverage_of_target_region": core, "target_region": TARGET_REGION,
             "targets": dict(TARGETS),
-            "meets_targets": None if cov is None else bool(
-                cov >= TARGETS["coverage_at_least"] and ff <= TARGETS["false_flag_at_most"]),
+            "meets_targets": None if core is None or np.isnan(core) else bool(
+                core >= TARGETS["coverage_at_least"] and ff <= TARGETS["false_flag_at_most"]),
             "hidden_view": {"theta": theta, "phi": phi, "radius": self.radius,
                             "targets_hidden": list(names)},
             "recommendation": self.recommended,
@@ -295,15 +308,26 @@ def truth_text(truth: KnownTruth) -> list[str]:
         return [first, "best.json has no worse-region map (the result above says why), so "
                        "its coverage of the hidden region cannot be measured."]
     met = "met" if d["meets_targets"] else "not met"
-    by = d["coverage_by_targets_hidden"] or {}
-    inner = ("" if len(by) < 2 else f" Where {max(by)} or more targets are hidden at once "
-             f"(the region's core), it covers {by[max(by)]:.1%}.")
+    core = d["coverage_of_target_region"]
+    core_text = "" if core is None or np.isnan(core) else f"{core:.1%}"
     return [first, (f"The worse-region map (worse than the recommendation by more than "
                     f"{d['delta']:.3g} with posterior probability >= {d['level']:g}) covers "
-                    f"{d['coverage_of_hidden']:.1%} of the hidden region and flags "
+                    f"{core_text or 'none'} of the region's core (where the obstacles "
+                    f"hide the most targets at once: {_names(core_names(truth))}) and "
+                    f"{d['coverage_of_hidden']:.1%} of the whole hidden region; it flags "
                     f"{d['false_flag_share_of_clear']:.1%} of the views that see every "
-                    f"target (targets: at least {TARGETS['coverage_at_least']:.0%} and at "
-                    f"most {TARGETS['false_flag_at_most']:.0%}; {met})." + inner)]
+                    f"target (targets: at least {TARGETS['coverage_at_least']:.0%} of the "
+                    f"core, at most {TARGETS['false_flag_at_most']:.0%} of the clear "
+                    f"views; {met}). By targets hidden: "
+                    + ", ".join(f"{k} or more {v:.1%}" for k, v in
+                                (d["coverage_by_targets_hidden"] or {}).items()) + ".")]
+
+
+def core_names(truth: KnownTruth) -> list[str]:
+    """The targets hidden somewhere in the core (the cells hiding the most at once)."""
+    counts = truth.hidden_by.sum(axis=2)
+    hid = truth.hidden_by[counts == counts.max()].any(axis=0)
+    return [n for n, h in zip(truth.target_names, hid, strict=True) if h]
 
 
 def write_truth(directory: Path, truth: KnownTruth) -> Path:

@@ -124,6 +124,8 @@ class WorseRegion:
     trials_inside: tuple[int, ...]
     trial_points: np.ndarray = field(repr=False)
     noise: dict[str, Any] = field(default_factory=dict)
+    #: a multi-fidelity study's model as fitted for the map (``PriorMeanGP.record``)
+    prior: dict[str, Any] | None = None
 
     def cells(self, decimals: int = 2) -> list[list[float]]:
         """Flagged cells merged along pan: ``[pan_lo, pan_hi, tilt_lo, tilt_hi]`` rectangles."""
@@ -158,7 +160,7 @@ class WorseRegion:
                  "probability": round(float(self.trial_probability[k]), 4)}
                 for n, k in zip(self.trials_inside, inside, strict=True)],
             "noise": dict(self.noise),
-        }
+        } | ({} if self.prior is None else {"prior": dict(self.prior)})
 
 
 def _finite(name: str, value: Any, low: float = -math.inf, high: float = math.inf,
@@ -266,7 +268,8 @@ def worse_region(zone: Zone, points: Any, values: Any, recommendation: Any, delt
     return WorseRegion(
         level, delta, (float(rec[0]), float(rec[1]), float(rec[2])), rec_mean, rec_sd,
         pan, tilt, area, prob, flagged, float(area[flagged].sum() / area.sum()), at_trials,
-        tuple(int(numbers[k]) for k in np.flatnonzero(at_trials >= level)), pts, noise)
+        tuple(int(numbers[k]) for k in np.flatnonzero(at_trials >= level)), pts, noise,
+        model.record() if prior is not None else None)
 
 
 def worse_region_record(zone: Zone, points: Any, values: Any, recommendation: Any,
