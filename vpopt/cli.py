@@ -6,10 +6,11 @@ Each entry of ``COMMANDS`` names a module that defines ``add_arguments(parser)``
 a ``ValueError`` (bad input) becomes one line ``vpopt <command>: error: ...`` on stderr
 and exit status 2, an ``OSError`` (a path that cannot be read or written) one line and
 status 2, anything else one line and status 1 (``VPOPT_TRACEBACK=1`` shows the
-traceback); Ctrl-C exits 130. SIGTERM (``kill PID``, ``docker stop``, a batch scheduler's
-end of job) is handled like Ctrl-C, so the same clean-up runs (a study re-queues its
-interrupted trial and stops its worker processes), and exits 143. ``DESCRIPTION`` is what
-``vpopt --help`` opens with.
+traceback); a reader that closes the pipe early (``| head``) ends it quietly with status
+141, as a shell's own tools do; Ctrl-C exits 130. SIGTERM (``kill PID``, ``docker stop``,
+a batch scheduler's end of job) is handled like Ctrl-C, so the same clean-up runs (a
+study re-queues its interrupted trial and stops its worker processes), and exits 143.
+``DESCRIPTION`` is what ``vpopt --help`` opens with.
 """
 
 from __future__ import annotations
@@ -101,6 +102,9 @@ def main(argv: Sequence[str] | None = None) -> int:
             return int(module.run(args) or 0)
     except ValueError as exc:
         return _fail(args.command, str(exc), 2)
+    except BrokenPipeError:  # the reader left (`vpopt status ... | head`): not vpopt's error
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())  # no flush error at exit
+        return 141
     except OSError as exc:  # a path that cannot be read or written
         return _fail(args.command, _os_error(exc), 2)
     except KeyboardInterrupt as exc:

@@ -86,7 +86,9 @@ def test_it_reads_a_study_whose_lock_another_process_holds(tmp_path, capsys):
     run_study(config, progress=False)
     with open_storage(config.storage_url, config.storage):  # as a running study holds it
         rc, out = _status(capsys, path)
-    assert rc == 0 and "trials: 3/3 complete, 0 running, 0 failed" in out
+    line = next(x for x in out.splitlines() if x.startswith("trials:"))
+    assert rc == 0 and line.startswith("trials: 3/3 complete, 0 running, 0 failed")
+    assert "to go" not in line  # the search is done
     assert "compute (compute_s): search 6 runs" in out
 
 
@@ -104,3 +106,16 @@ def test_a_study_never_started_is_an_error_naming_the_storage(tmp_path, capsys):
     err = capsys.readouterr().err
     assert "no study storage at" in err and "study.db" in err
     assert not (tmp_path / "reports" / "synthetic" / "study.db").exists()  # none created
+
+
+def test_a_reader_that_leaves_early_ends_it_quietly():
+    """``vpopt status ... | head``: the closed pipe is not reported as vpopt's error."""
+    import subprocess
+    import sys
+
+    proc = subprocess.Popen([sys.executable, "-m", "vpopt.cli", "status",
+                             str(ROOT / "studies" / "sphere-standard.toml")],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, cwd=ROOT)
+    proc.stdout.close()  # before it writes a line
+    _, err = proc.communicate(timeout=120)
+    assert proc.returncode == 141 and b"error" not in err

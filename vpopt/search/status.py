@@ -73,8 +73,12 @@ def trial_lines(study: Any, config: Any) -> list[str]:
             f"{count[TrialState.RUNNING]} running, {count[TrialState.FAIL]} failed")
     if count[TrialState.WAITING]:
         line += f", {count[TrialState.WAITING]} queued"
-    out = [line]
     done = [t for t in trials if t.state == TrialState.COMPLETE]
+    left = config.n_trials - len(done)
+    if left > 0:
+        line += _search_left(left, [r for t in done for r in t.user_attrs.get("runs", [])],
+                             config)
+    out = [line]
     if done:
         best = max(done, key=lambda t: t.value)
         vp = best.user_attrs.get("viewpoint") or {}
@@ -82,6 +86,21 @@ def trial_lines(study: Any, config: Any) -> list[str]:
                    f"phi={vp.get('phi', 0):.1f}: {best.value:.3f} over "
                    f"{len(best.user_attrs.get('runs', []))} seeds (not the answer)")
     return out
+
+
+def _search_left(trials: int, records: list[Any], config: Any) -> str:
+    """``"; about N h left"`` for ``trials`` more trials: their runs, ``n_jobs`` at a time
+    (one trial's seeds share the processes), at the median finished run's ``compute_s``."""
+    import math
+
+    from vpopt.experiment.records import compute_seconds
+
+    if not records:
+        return ""
+    batch = max(1, config.n_jobs if config.n_jobs > 0 else os.cpu_count() or 1)
+    per_trial = math.ceil(config.seeds_per_trial / batch)
+    hours = trials * per_trial * statistics.median(map(compute_seconds, records)) / 3600
+    return f"; {trials} to go, about {hours:.1f} h at the median run's time"
 
 
 def compute_lines(study: Any) -> list[str]:
