@@ -21,7 +21,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
 import statistics
 from collections import defaultdict
 from pathlib import Path
@@ -97,8 +96,9 @@ def _search_left(trials: int, records: list[Any], config: Any) -> str:
 
     if not records:
         return ""
-    batch = max(1, config.n_jobs if config.n_jobs > 0 else os.cpu_count() or 1)
-    per_trial = math.ceil(config.seeds_per_trial / batch)
+    from vpopt.search.confirm import _batch_size
+
+    per_trial = math.ceil(config.seeds_per_trial / _batch_size(config))
     hours = trials * per_trial * statistics.median(map(compute_seconds, records)) / 3600
     return f"; {trials} to go, about {hours:.1f} h at the median run's time"
 
@@ -136,25 +136,17 @@ def contestants(study: Any, seeds: list[int]
     (baseline last), each one's score prefix on ``seeds`` over every stored run (search
     runs included, as the race reuses them), and every stored record."""
     from vpopt.scene.viewpoint import Viewpoint
+    from vpopt.search.confirm import _known_runs
+    from vpopt.search.race import _prefix
     from vpopt.search.tables import iter_runs
 
-    known: dict[tuple[Any, int], dict[str, Any]] = {}
+    known = _known_runs(study)  # the race's own lookup, search runs included
     where: dict[str, Any] = {}
     for item in iter_runs(study):
-        rec = item["record"]
-        vp = Viewpoint(**rec["viewpoint"])
-        known.setdefault((vp, int(rec["seed"])), rec)
         if item["stage"] == "confirm" and item["candidate"]:
-            where.setdefault(item["candidate"], vp)
+            where.setdefault(item["candidate"], Viewpoint(**item["record"]["viewpoint"]))
     labels = sorted(where, key=lambda s: (s.startswith("paper-"), s))
-    table = []
-    for label in labels:
-        prefix = []
-        for s in seeds:
-            if (where[label], s) not in known:
-                break
-            prefix.append(float(known[(where[label], s)]["score"]))
-        table.append(prefix)
+    table = [_prefix(known, where[label], seeds) for label in labels]
     return [(label, where[label]) for label in labels], table, list(known.values())
 
 
@@ -214,8 +206,9 @@ def _at_most(sel: Any, table: list[list[float]], records: list[Any], config: Any
     seconds = sorted(compute_seconds(r) for r in records)
     if not runs or not seconds:
         return text
-    batch = max(1, config.n_jobs if config.n_jobs > 0 else os.cpu_count() or 1)
-    hours = math.ceil(runs / batch) * statistics.median(seconds) / 3600
+    from vpopt.search.confirm import _batch_size
+
+    hours = math.ceil(runs / _batch_size(config)) * statistics.median(seconds) / 3600
     return text + f" ({runs} more runs, about {hours:.1f} h at the median run's time)"
 
 
