@@ -20,10 +20,9 @@ stopped. ``--report-only`` rebuilds the table from what is there.
     python benchmarks/bench_fidelity.py --rungs pixel_probe --seeds 6 --timing
     python benchmarks/bench_fidelity.py --rungs reward_model,latent_probe --seeds 2 \\
         --views a,f,hidden,clear
-    python benchmarks/bench_fidelity.py --nested --world-seeds 3 --controller-seeds 3
 
-``--nested`` runs the design of docs/fidelity.md, "Where standard's noise comes from"
-(views x world-model seeds x controller seeds at ``standard``, hours), resumable too.
+The nested design of docs/fidelity.md ("Where standard's noise comes from") is
+``benchmarks/bench_nested.py``.
 """
 
 from __future__ import annotations
@@ -57,7 +56,6 @@ SPAN = [("a", "paper", 0, 30), ("b", "paper", 45, 30), ("c", "paper", 90, 30),
         ("steep", "paper", 0, 80), ("grazing", "paper", 45, 12),
         ("behind", "paper", 180, 15), ("hidden", "occluded", 270, 15),
         ("clear", "occluded", 90, 15)]
-NESTED_VIEWS = ["a", "c", "f", "steep", "behind", "hidden"]
 
 
 def seed_list(root_seed: int, n: int) -> list[int]:
@@ -256,44 +254,6 @@ def report(rung_names: list[str]) -> str:
     return text
 
 
-def nested(args: argparse.Namespace) -> None:
-    """The nested design (docs/fidelity.md): views x world seeds x controller seeds at
-    ``standard``; controller layer 0 first, so parallel runs never share a world model."""
-    from vpopt.objective.budget import get_budget
-    from vpopt.objective.world_rungs import nested_run
-
-    wanted = set(args.views.split(",")) - {""} or set(NESTED_VIEWS)
-    views = [v for v in SPAN if v[0] in wanted]
-    seeds, budget = seed_list(0, args.world_seeds), get_budget(args.nested_budget)
-    cells = [(v, wi, c) for c in range(args.controller_seeds)
-             for wi in range(args.world_seeds) for v in views]
-    done = OUT / f"nested-{budget.name}"
-    done.mkdir(parents=True, exist_ok=True)
-    todo = [x for x in cells if not (done / f"{x[0][0]}_w{x[1]}_c{x[2]}.json").exists()]
-    tqdm.write(f"nested: {len(views)} views x {args.world_seeds} world seeds x "
-               f"{args.controller_seeds} controller seeds at {budget.name}, {len(todo)} to run")
-    from joblib import Parallel, delayed
-
-    def one(v, wi, c):
-        spec = RunSpec(scene=scene_of(v[1]), budget=budget, runs_dir=args.runs_dir)
-        rec = nested_run(spec, Viewpoint(v[2], v[3]), seeds[wi], c, budget)
-        (done / f"{v[0]}_w{wi}_c{c}.json").write_text(json.dumps(rec, indent=1))
-    with tqdm(total=len(todo), desc="nested", unit="run") as bar:
-        for _ in Parallel(n_jobs=args.n_jobs, return_as="generator")(
-                delayed(one)(*x) for x in todo):
-            bar.update(1)
-    y = np.array([[[json.loads((done / f"{v[0]}_w{w}_c{c}.json").read_text())["score"]
-                    for c in range(args.controller_seeds)] for w in range(args.world_seeds)]
-                  for v in views])
-    result = {"views": [v[0] for v in views], "world_seeds": args.world_seeds,
-              "controller_seeds": args.controller_seeds, "budget": budget.name,
-              "view_means": dict(zip([v[0] for v in views], y.mean(axis=(1, 2)).tolist(),
-                                     strict=True)),
-              **fs.nested_components(y)}
-    (done / "summary.json").write_text(json.dumps(result, indent=1))
-    print(json.dumps(result, indent=1))
-
-
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--rungs", default="pixel_probe", help=f"comma list of {', '.join(LADDER)}")
@@ -310,14 +270,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--screen", type=int, default=0,
                     help="time a pixel-probe screen of N views with 2 processes")
     ap.add_argument("--report-only", action="store_true")
-    ap.add_argument("--nested", action="store_true")
-    ap.add_argument("--world-seeds", type=int, default=3)
-    ap.add_argument("--controller-seeds", type=int, default=3)
-    ap.add_argument("--nested-budget", default="standard", help="preset of --nested")
     args = ap.parse_args(argv)
-    if args.nested:
-        nested(args)
-        return 0
     names = [rung(n.strip()).short for n in args.rungs.split(",") if n.strip()]
     wanted = set(args.views.split(",")) - {""}
     views = [v for v in SPAN if not wanted or v[0] in wanted]

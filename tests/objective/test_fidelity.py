@@ -11,10 +11,18 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from scipy import stats
 
 from vpopt.objective.base import Objective, RunSpec, resolve_objective
 from vpopt.objective.fidelity import LADDER, PixelProbeRung, rung
-from vpopt.objective.fidelity_stats import agreement, ceiling, nested_components, noise_cost
+from vpopt.objective.fidelity_stats import (
+    agreement,
+    ceiling,
+    controllers_per_world_model,
+    nested_components,
+    nested_ratio_interval,
+    noise_cost,
+)
 from vpopt.objective.pixel_probe import ProbeSettings, pixel_probe_map, simulate_rollouts
 from vpopt.scene.config import SceneConfig
 from vpopt.scene.files import load_scene
@@ -175,6 +183,45 @@ def test_nested_components_recover_a_known_design():
     assert sum(comp[k] for k in comp if k.startswith("share_")) == pytest.approx(1.0)
     with pytest.raises(ValueError):
         nested_components(y[:, :1])
+
+
+def test_nested_ratio_interval_covers_the_truth_at_its_level():
+    """Simulated designs of the size run here (6 x 2 x 2): the 95% interval of
+    lambda = s2_w / s2_c holds the true 0.5 in about 95% of them."""
+    rng = np.random.default_rng(7)
+    hits = []
+    for _ in range(2000):
+        y = (rng.normal(0, 1.0, (6, 1, 1)) + rng.normal(0, np.sqrt(0.5), (6, 2, 1))
+             + rng.normal(0, 1.0, (6, 2, 2)))
+        r = nested_ratio_interval(y)
+        hits.append(r["lambda_low"] <= 0.5 <= r["lambda_high"])
+    assert 0.93 < np.mean(hits) < 0.97
+
+
+def test_nested_ratio_interval_f_matches_scipy_one_way_anova():
+    """With each view's mean removed, scipy's one-way ANOVA over the V W world models
+    has the same sums of squares; only the between-groups df differ."""
+    rng = np.random.default_rng(3)
+    y = rng.normal(0, 1, (5, 3, 4)) + rng.normal(0, 1, (5, 3, 1))
+    r = nested_ratio_interval(y)
+    centred = y - y.mean(axis=(1, 2), keepdims=True)
+    f_scipy = stats.f_oneway(*centred.reshape(15, 4)).statistic
+    assert r["f"] == pytest.approx(f_scipy * (15 - 1) / (5 * (3 - 1)))
+    assert r["df_world_model"] == 10 and r["df_controller"] == 45
+    assert r["p_world_model"] == pytest.approx(stats.f.sf(r["f"], 10, 45))
+    assert 0 <= r["share_within_world_model_low"] <= r["share_within_world_model_high"] < 1
+
+
+def test_controllers_per_world_model_finds_the_two_stage_optimum():
+    d = controllers_per_world_model(0.25, 200.0, 50.0)
+    assert d["ratio"][0] == pytest.approx(1.0)
+    assert d["best_k"] == round(np.sqrt(200.0 / (0.25 * 50.0)))  # k* = 4
+    assert d["best_ratio"] == pytest.approx((0.25 + 0.25) * 400 / (1.25 * 250))
+    assert min(d["ratio"]) >= d["floor"] == pytest.approx(0.2)
+    world_only = controllers_per_world_model(50.0, 200.0, 50.0)
+    assert world_only["best_k"] == 1  # the noise is the world model's: one controller
+    with pytest.raises(ValueError, match="lam"):
+        controllers_per_world_model(-1.0, 200.0, 50.0)
 
 
 @pytest.mark.slow

@@ -31,6 +31,26 @@ views x ``W`` world-model seeds per view x ``C`` controller seeds per world mode
 
 shares = each component (clipped at 0) over their sum.
 
+**How sure the split is** (:func:`nested_ratio_interval`): under the balanced normal model
+``F = MS_w / MS_c`` is ``(1 + C lambda)`` times an ``F(V (W - 1), V W (C - 1))`` variable,
+``lambda = s2_w / s2_c``, so ``lambda``'s exact interval is
+``[(F / F_hi - 1) / C, (F / F_lo - 1) / C]`` (``F_lo``, ``F_hi`` the ``(1 -+ level) / 2``
+quantiles; clipped at 0), the world model's share of a run's within-view variance
+``rho_w = lambda / (1 + lambda)`` maps it monotonically, and ``P(F(df_w, df_c) >= F)``
+tests ``s2_w = 0``.
+
+**Where to spend a run's seconds** (:func:`controllers_per_world_model`): a view's score
+as the mean of ``k`` controllers trained on one world model has variance
+``s2_w + s2_c / k`` and costs ``t_w + k t_c``, so against ``standard`` (``k = 1``) its
+noise variance times seconds is::
+
+    r(k) = (lambda + 1 / k) (t_w + k t_c) / ((lambda + 1) (t_w + t_c))
+
+minimised at ``k* = sqrt(t_w / (lambda t_c))`` (the two-stage sampling optimum), and
+``r(k) >= t_c / (t_w + t_c)`` whatever ``k`` and ``lambda``: a world model's fixed cost
+bounds what more controllers can buy. ``r`` increases with ``lambda`` for ``k > 1``, so
+``lambda``'s interval maps to ``r``'s.
+
 **Fewer CMA-ES generations** (:func:`truncated_score`): a run's logged evaluations up to
 generation ``G`` are exactly what the same run with ``budget.generations = G`` logs (the
 CMA-ES trajectory, the evaluations and their seeds do not depend on the total; tested at
@@ -141,6 +161,41 @@ def nested_components(y: np.ndarray) -> dict[str, float]:
     out.update({f"share_{k}": float(max(x, 0.0) / total) if total > 0 else 0.0
                 for k, x in comp.items()})
     return out
+
+
+def nested_ratio_interval(y: np.ndarray, level: float = 0.95) -> dict[str, float]:
+    """The exact interval of ``lambda = s2_w / s2_c`` and of ``rho_w`` for a balanced
+    ``(V, W, C)`` array, and the F test of ``s2_w = 0`` (module doc)."""
+    y = np.asarray(y, dtype=float)
+    nested_components(y)  # the same shape and finiteness checks
+    v, w, c = y.shape
+    df_w, df_c = v * (w - 1), v * w * (c - 1)
+    ms_w = c * np.sum((y.mean(axis=2) - y.mean(axis=(1, 2))[:, None]) ** 2) / df_w
+    ms_c = np.sum((y - y.mean(axis=2, keepdims=True)) ** 2) / df_c
+    f = float(ms_w / ms_c) if ms_c > 0 else float("inf")
+    f_lo, f_hi = stats.f.ppf([(1 - level) / 2, (1 + level) / 2], df_w, df_c)
+    lam = (max((f - 1) / c, 0.0), max((f / f_hi - 1) / c, 0.0), max((f / f_lo - 1) / c, 0.0))
+    share = [1.0 if np.isinf(x) else x / (1 + x) for x in lam]  # no controller noise: all
+    return {"f": f, "df_world_model": df_w, "df_controller": df_c, "level": level,
+            "p_world_model": float(stats.f.sf(f, df_w, df_c)),
+            "lambda": lam[0], "lambda_low": lam[1], "lambda_high": lam[2],
+            "share_within_world_model": share[0], "share_within_world_model_low": share[1],
+            "share_within_world_model_high": share[2]}
+
+
+def controllers_per_world_model(lam: float, t_world: float, t_controller: float,
+                                max_k: int = 32) -> dict[str, Any]:
+    """``r(k)``, the noise variance times seconds of ``k`` controllers on one world model
+    against ``standard``'s one, for ``k = 1..max_k``, and the best ``k`` (module doc)."""
+    if not (lam >= 0 and t_world > 0 and t_controller > 0 and max_k >= 1):
+        raise ValueError(f"need lam >= 0, positive seconds and max_k >= 1; got lam={lam}, "
+                         f"t_world={t_world}, t_controller={t_controller}, max_k={max_k}")
+    k = np.arange(1, max_k + 1)
+    r = (lam + 1 / k) * (t_world + k * t_controller) / ((lam + 1) * (t_world + t_controller))
+    best = int(np.argmin(r))
+    return {"k": k.tolist(), "ratio": r.tolist(), "best_k": int(k[best]),
+            "best_ratio": float(r[best]),
+            "floor": t_controller / (t_world + t_controller)}
 
 
 def truncated_score(curve: Any, generations: int, start: float | None = None) -> float:

@@ -217,12 +217,23 @@ def controller_stream(seed: int, controller: int) -> np.random.SeedSequence:
     return np.random.SeedSequence(ss.entropy, spawn_key=(*ss.spawn_key, int(controller)))
 
 
+def curve_record(state) -> dict:
+    """A CMA-ES state's logged curve and reward-model start, as plain JSON."""
+    init = state.extra.get("init") or {}
+    totals = init.get("totals")
+    return {"curve": [[int(g), float(r)] for g, r in state.curve],
+            "start": float(max(totals)) if totals else None}
+
+
 def nested_run(spec: RunSpec, viewpoint: Viewpoint, seed: int, controller: int,
                budget: Budget, progress: bool = False) -> dict:
     """One cell of the nested design (views x world-model seeds x controller seeds): the
     world model of ``(viewpoint, seed)`` from the shared stage directory, then CMA-ES from
     :func:`controller_stream`, cached in ``<dir>/controller-<c>/``. Returns ``{"score",
-    "status", "seconds", "run_dir"}``; controller 0 scores what ``standard`` scores."""
+    "status", "seconds", "run_dir", "compute", "curve", "start"}`` (``curve`` the
+    logged ``(generation, reward)`` rows, ``start`` the reward-model start's best total,
+    so any shorter budget's score can be read off); controller 0 scores what ``standard``
+    scores."""
     import torch
     from threadpoolctl import threadpool_limits
 
@@ -251,5 +262,7 @@ def nested_run(spec: RunSpec, viewpoint: Viewpoint, seed: int, controller: int,
             score, status = top_quartile_mean([r for _, r in state.curve]), "ok"
     record = {"score": float(score), "status": status, "run_dir": str(out_dir),
               "seconds": time.perf_counter() - start, "compute": payload["compute"]}
+    if wm.vae is not None:
+        record.update(curve_record(state))
     save_json(out_dir / "result.json", record)
     return record

@@ -1,0 +1,210 @@
+"""Where ``standard``'s noise comes from: views x world-model seeds x controller seeds.
+
+A ``standard`` score mixes the view, the **world model** (rollouts, VAE, MDN-RNN: the
+run's seed) and the **controller** (CMA-ES's own random stream on that world model). This
+trains ``--world-seeds`` world models for each of six views spanning the sphere, then
+``--controller-seeds`` CMA-ES runs on each (``vpopt.objective.world_rungs.nested_run``:
+controller 0 is ``standard``'s own run of that view and seed), and prints, for each
+CMA-ES generation count ``G`` (a run's first ``G`` generations are exactly the run with
+``generations = G``: ``fidelity_stats.truncated_score``):
+
+- the variance components ``s2_view``, ``s2_world_model``, ``s2_controller``
+  (``fidelity_stats.nested_components``) and the world model's share of a run's
+  within-view variance with its exact 95% interval and the F test of ``s2_w = 0``
+  (``nested_ratio_interval``);
+- the best number of controllers per world model ``k*`` and the price of that design,
+  noise variance x seconds against ``standard``'s (``controllers_per_world_model``;
+  across ``G`` the price is a point estimate).
+
+Resumable: one JSON per finished cell in ``fidelity-results/nested-<budget>/``; the
+controller-0 layer runs first, so two processes never train the same world model. The
+CMA-ES checkpoints live under ``--runs-dir`` (not committed); a cell written before the
+record carried its curve gets it from there.
+
+    python -P benchmarks/bench_nested.py --world-seeds 2 --controller-seeds 2   # ~1 h, 2 cores
+    python -P benchmarks/bench_nested.py --report-only
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import time
+from pathlib import Path
+
+import numpy as np
+from tqdm import tqdm
+
+from vpopt.experiment.runner import cpu_model
+from vpopt.objective import fidelity_stats as fs
+from vpopt.objective.base import RunSpec
+from vpopt.objective.budget import get_budget
+from vpopt.scene.config import SceneConfig
+from vpopt.scene.files import load_scene
+from vpopt.scene.viewpoint import Viewpoint
+
+OUT = Path(__file__).resolve().parent / "fidelity-results"
+#: (label, scene, pan, tilt): the paper's a, c, f, a steep view, one behind the arm, and
+#: the occluded scene's hidden region (bench_fidelity's SPAN labels)
+VIEWS = [("a", "paper", 0, 30), ("c", "paper", 90, 30), ("f", "paper", 90, 45),
+         ("steep", "paper", 0, 80), ("behind", "paper", 180, 15),
+         ("hidden", "occluded", 270, 15)]
+GENERATIONS = (0, 5, 10, 15, 20, 30, 40, 50, 60)
+
+
+def seed_list(root_seed: int, n: int) -> list[int]:
+    """The paired seeds a study or grid with this root seed uses (bench_signal's)."""
+    return [int(s) for s in np.random.SeedSequence([root_seed, 0]).generate_state(n)]
+
+
+def cell_path(out: Path, label: str, w: int, c: int) -> Path:
+    return out / f"{label}_w{w}_c{c}.json"
+
+
+def run_cells(args: argparse.Namespace, out: Path) -> None:
+    """Every missing cell, controller layer by layer, ``--n-jobs`` at a time."""
+    from joblib import Parallel, delayed
+
+    from vpopt.objective.world_rungs import nested_run
+
+    budget, seeds = get_budget(args.budget), seed_list(0, args.world_seeds)
+    cells = [(v, w, c) for c in range(args.controller_seeds)
+             for w in range(args.world_seeds) for v in VIEWS]
+    todo = [x for x in cells if not cell_path(out, x[0][0], x[1], x[2]).exists()]
+    tqdm.write(f"nested: {len(VIEWS)} views x {args.world_seeds} world seeds x "
+               f"{args.controller_seeds} controller seeds at {budget.name}, {len(todo)} to run")
+
+    def one(v, w, c):
+        scene = SceneConfig() if v[1] == "paper" else load_scene(v[1])
+        spec = RunSpec(scene=scene, budget=budget, runs_dir=args.runs_dir)
+        rec = nested_run(spec, Viewpoint(v[2], v[3]), seeds[w], c, budget)
+        rec.update(cpu=cpu_model(), when=time.strftime("%Y-%m-%d %H:%M"))
+        cell_path(out, v[0], w, c).write_text(json.dumps(rec, indent=1))
+    with tqdm(total=len(todo), desc="nested", unit="run") as bar:
+        for _ in Parallel(n_jobs=args.n_jobs, return_as="generator")(
+                delayed(one)(*x) for x in todo):
+            bar.update(1)
+
+
+def load_cells(out: Path, world_seeds: int, controller_seeds: int) -> dict:
+    """``{(label, w, c): record}``, each with its curve (read back from the cell's CMA-ES
+    checkpoint and saved into the cell's JSON if the record predates it)."""
+    from vpopt.objective.cmaes import load_state
+    from vpopt.objective.world_rungs import curve_record
+
+    cells = {}
+    for label, *_ in VIEWS:
+        for w in range(world_seeds):
+            for c in range(controller_seeds):
+                path = cell_path(out, label, w, c)
+                rec = json.loads(path.read_text())
+                if "cpu" not in rec:  # a cell written before records named them: read
+                    rec.update(cpu=cpu_model(), when=time.strftime(  # back on its machine
+                        "%Y-%m-%d %H:%M", time.gmtime(path.stat().st_mtime)))
+                    path.write_text(json.dumps(rec, indent=1))
+                if "curve" not in rec and rec["status"] == "ok":
+                    state = load_state(Path(rec["run_dir"]) / "cma.pkl")
+                    if state is None:
+                        raise SystemExit(f"{path}: no curve and no checkpoint at "
+                                         f"{rec['run_dir']}; rerun that cell")
+                    rec.update(curve_record(state))
+                    path.write_text(json.dumps(rec, indent=1))
+                cells[label, w, c] = rec
+    return cells
+
+
+def analyse(cells: dict, world_seeds: int, controller_seeds: int, full: int) -> dict:
+    """The per-generation table (module doc) from the cells."""
+    for rec in cells.values():  # the truncation at the full budget is the score itself
+        assert np.isclose(fs.truncated_score(rec["curve"], full), rec["score"])
+    t_ctrl = float(np.mean([r["seconds"] for (_, _, c), r in cells.items() if c > 0]))
+    t_world = float(np.mean([r["seconds"] for (_, _, c), r in cells.items() if c == 0])
+                    ) - t_ctrl
+    rows = []
+    for g in GENERATIONS:
+        y = np.array([[[fs.truncated_score(cells[v[0], w, c]["curve"], g,
+                                           cells[v[0], w, c]["start"])
+                        for c in range(controller_seeds)] for w in range(world_seeds)]
+                      for v in VIEWS])
+        row = {"generations": g, **fs.nested_components(y),
+               **fs.nested_ratio_interval(y), "seconds": t_world + t_ctrl * g / full}
+        if g > 0 and np.isfinite(row["lambda"]):
+            design = fs.controllers_per_world_model(row["lambda"], t_world, t_ctrl * g / full)
+            row.update(best_k=design["best_k"], best_k_ratio_same_g=design["best_ratio"],
+                       floor_same_g=design["floor"])
+            if g == full:  # lambda's exact interval maps to the price's (module doc)
+                row["best_k_ratio_ci"] = [fs.controllers_per_world_model(
+                    row[f"lambda_{e}"], t_world, t_ctrl)["best_ratio"] for e in ("low", "high")]
+        rows.append(row)
+    ref = rows[-1]
+    ref_var = max(ref["var_world_model"], 0) + max(ref["var_controller"], 0)
+    for r in rows:
+        k = r.get("best_k", 1)
+        var = max(r["var_world_model"], 0) + max(r["var_controller"], 0) / k
+        r["price_vs_standard"] = var * (t_world + k * t_ctrl * r["generations"] / full) / (
+            ref_var * ref["seconds"])
+    return {"t_world_s": t_world, "t_controller_s": t_ctrl, "rows": rows,
+            "views": [v[0] for v in VIEWS], "world_seeds": world_seeds,
+            "controller_seeds": controller_seeds,
+            "view_means": {v[0]: float(np.mean([cells[v[0], w, c]["score"]
+                                                 for w in range(world_seeds)
+                                                 for c in range(controller_seeds)]))
+                           for v in VIEWS}}
+
+
+def _finite(x):
+    """JSON has no infinity: an unbounded ratio (no controller noise at all) is null."""
+    if isinstance(x, dict):
+        return {k: _finite(v) for k, v in x.items()}
+    if isinstance(x, list):
+        return [_finite(v) for v in x]
+    return None if isinstance(x, float) and not np.isfinite(x) else x
+
+
+def markdown(result: dict) -> str:
+    lines = ["| G | s2 view | s2 world model | s2 controller | world model's share of the "
+             "within-view variance [95% CI] | p (s2_w = 0) | s/run | best k | price vs "
+             "`standard` |", "|---|---|---|---|---|---|---|---|---|"]
+    for r in result["rows"]:
+        share = (f"{r['share_within_world_model']:.2f} [{r['share_within_world_model_low']:.2f},"
+                 f" {r['share_within_world_model_high']:.2f}]")
+        price = f"{r['price_vs_standard']:.2f}"
+        if "best_k_ratio_ci" in r:
+            price += " [{:.2f}, {:.2f}]".format(*r["best_k_ratio_ci"])
+        lines.append(f"| {r['generations']} | {r['var_view']:.2f} | {r['var_world_model']:.2f} "
+                     f"| {r['var_controller']:.2f} | {share} | {r['p_world_model']:.3g} | "
+                     f"{r['seconds']:.0f} | {r.get('best_k', '–')} | {price} |")
+    return "\n".join(lines) + (
+        f"\n\n{len(result['views'])} views x {result['world_seeds']} world models x "
+        f"{result['controller_seeds']} controllers; t_world {result['t_world_s']:.0f} s, "
+        f"t_controller {result['t_controller_s']:.0f} s a run (two processes on the cores); "
+        f"{result['cpu']}, {result['when']}\n")
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--world-seeds", type=int, default=2)
+    ap.add_argument("--controller-seeds", type=int, default=2)
+    ap.add_argument("--budget", default="standard", help="budget preset")
+    ap.add_argument("--n-jobs", type=int, default=2)
+    ap.add_argument("--runs-dir", default="runs")
+    ap.add_argument("--report-only", action="store_true")
+    args = ap.parse_args(argv)
+    out = OUT / f"nested-{args.budget}"
+    out.mkdir(parents=True, exist_ok=True)
+    if not args.report_only:
+        run_cells(args, out)
+    cells = load_cells(out, args.world_seeds, args.controller_seeds)
+    result = analyse(cells, args.world_seeds, args.controller_seeds,
+                     get_budget(args.budget).generations)
+    result["cpu"] = "; ".join(sorted({r["cpu"] for r in cells.values()}))
+    when = sorted(r["when"] for r in cells.values())
+    result["when"] = f"{when[0]} to {when[-1]} UTC"
+    (out / "design.json").write_text(json.dumps(_finite(result), indent=1, allow_nan=False))
+    (out / "design.md").write_text(markdown(result))
+    print(markdown(result))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
