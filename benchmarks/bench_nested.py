@@ -113,6 +113,30 @@ def load_cells(out: Path, world_seeds: int, controller_seeds: int) -> dict:
     return cells
 
 
+def _run_variance(y: np.ndarray, k: int) -> float:
+    """Within-view variance of a score that averages ``k`` controllers on one world
+    model, from the components of ``y`` (each clipped at 0)."""
+    comp = fs.nested_components(y)
+    return max(comp["var_world_model"], 0.0) + max(comp["var_controller"], 0.0) / k
+
+
+def price_intervals(ys: list[np.ndarray], seconds: list[float], ks: list[int],
+                    n_boot: int = 2000, seed: int = 0) -> list[list[float]]:
+    """95% percentile intervals of each row's price against the last row's, the views
+    resampled with replacement (the same views for every row: the ratios are paired)."""
+    rng = np.random.default_rng(seed)
+    v = ys[0].shape[0]
+    draws = []
+    for _ in range(n_boot):
+        pick = rng.integers(0, v, v)
+        ref = _run_variance(ys[-1][pick], 1) * seconds[-1]
+        draws.append([_run_variance(y[pick], k) * t / ref if ref > 0 else np.nan
+                      for y, t, k in zip(ys, seconds, ks, strict=True)])
+    d = np.array(draws)
+    return [np.percentile(col[np.isfinite(col)], [2.5, 97.5], method="nearest").tolist()
+            for col in d.T]
+
+
 def analyse(cells: dict, world_seeds: int, controller_seeds: int, full: int) -> dict:
     """The per-generation table (module doc) from the cells."""
     for rec in cells.values():  # the truncation at the full budget is the score itself
@@ -120,29 +144,32 @@ def analyse(cells: dict, world_seeds: int, controller_seeds: int, full: int) -> 
     t_ctrl = float(np.mean([r["seconds"] for (_, _, c), r in cells.items() if c > 0]))
     t_world = float(np.mean([r["seconds"] for (_, _, c), r in cells.items() if c == 0])
                     ) - t_ctrl
-    rows = []
+    rows, ys = [], []
     for g in GENERATIONS:
         y = np.array([[[fs.truncated_score(cells[v[0], w, c]["curve"], g,
                                            cells[v[0], w, c]["start"])
                         for c in range(controller_seeds)] for w in range(world_seeds)]
                       for v in VIEWS])
+        ys.append(y)
         row = {"generations": g, **fs.nested_components(y),
                **fs.nested_ratio_interval(y), "seconds": t_world + t_ctrl * g / full}
         if g > 0 and np.isfinite(row["lambda"]):
             design = fs.controllers_per_world_model(row["lambda"], t_world, t_ctrl * g / full)
             row.update(best_k=design["best_k"], best_k_ratio_same_g=design["best_ratio"],
                        floor_same_g=design["floor"])
-            if g == full:  # lambda's exact interval maps to the price's (module doc)
-                row["best_k_ratio_ci"] = [fs.controllers_per_world_model(
-                    row[f"lambda_{e}"], t_world, t_ctrl)["best_ratio"] for e in ("low", "high")]
+            # lambda's exact interval maps to the same-G price's (module doc)
+            row["best_k_ratio_same_g_ci"] = [fs.controllers_per_world_model(
+                row[f"lambda_{e}"], t_world, t_ctrl * g / full)["best_ratio"]
+                for e in ("low", "high")]
         rows.append(row)
-    ref = rows[-1]
-    ref_var = max(ref["var_world_model"], 0) + max(ref["var_controller"], 0)
-    for r in rows:
-        k = r.get("best_k", 1)
-        var = max(r["var_world_model"], 0) + max(r["var_controller"], 0) / k
-        r["price_vs_standard"] = var * (t_world + k * t_ctrl * r["generations"] / full) / (
-            ref_var * ref["seconds"])
+    ks = [r.get("best_k", 1) for r in rows]
+    seconds = [t_world + k * t_ctrl * r["generations"] / full for r, k in zip(rows, ks,
+                                                                              strict=True)]
+    for r, y, t, k, ci in zip(rows, ys, seconds, ks, price_intervals(ys, seconds, ks),
+                              strict=True):
+        r["price_vs_standard"] = _run_variance(y, k) * t / (_run_variance(ys[-1], 1)
+                                                             * seconds[-1])
+        r["price_vs_standard_ci"], r["seconds_at_best_k"] = ci, t
     return {"t_world_s": t_world, "t_controller_s": t_ctrl, "rows": rows,
             "views": [v[0] for v in VIEWS], "world_seeds": world_seeds,
             "controller_seeds": controller_seeds,
@@ -163,17 +190,21 @@ def _finite(x):
 
 def markdown(result: dict) -> str:
     lines = ["| G | s2 view | s2 world model | s2 controller | world model's share of the "
-             "within-view variance [95% CI] | p (s2_w = 0) | s/run | best k | price vs "
-             "`standard` |", "|---|---|---|---|---|---|---|---|---|"]
+             "within-view variance [95% CI] | p (s2_w = 0) | best k | its price vs k = 1 "
+             "[exact 95% CI] | s/run at best k | price vs `standard` [95% CI, views "
+             "resampled] |", "|---|---|---|---|---|---|---|---|---|---|"]
     for r in result["rows"]:
         share = (f"{r['share_within_world_model']:.2f} [{r['share_within_world_model_low']:.2f},"
                  f" {r['share_within_world_model_high']:.2f}]")
-        price = f"{r['price_vs_standard']:.2f}"
-        if "best_k_ratio_ci" in r:
-            price += " [{:.2f}, {:.2f}]".format(*r["best_k_ratio_ci"])
+        price = "{:.2f} [{:.2f}, {:.2f}]".format(r["price_vs_standard"],
+                                                  *r["price_vs_standard_ci"])
+        same = ("{:.2f} [{:.2f}, {:.2f}]".format(r["best_k_ratio_same_g"],
+                                                 *r["best_k_ratio_same_g_ci"])
+                if "best_k_ratio_same_g" in r else "–")
         lines.append(f"| {r['generations']} | {r['var_view']:.2f} | {r['var_world_model']:.2f} "
-                     f"| {r['var_controller']:.2f} | {share} | {r['p_world_model']:.3g} | "
-                     f"{r['seconds']:.0f} | {r.get('best_k', '–')} | {price} |")
+                     f"| {r['var_controller']:.2f} | {share} | {r['p_world_model']:.2g} | "
+                     f"{r.get('best_k', '–')} | {same} | {r['seconds_at_best_k']:.0f} | "
+                     f"{price} |")
     return "\n".join(lines) + (
         f"\n\n{len(result['views'])} views x {result['world_seeds']} world models x "
         f"{result['controller_seeds']} controllers; t_world {result['t_world_s']:.0f} s, "
