@@ -241,7 +241,11 @@ def test_world_model_rungs_reuse_the_pipeline_stages(tmp_path):
     assert latent.status == "ok" and latent.score > -latent.probe["blind_rmse"]
     full = WORLD_MODEL.evaluate(spec, view, 0)
     assert reward.score == max(full.controller["init"]["totals"])
-    assert world_rungs.nested_run(spec, view, 0, 0, budget)["score"] == full.score
+    cell = world_rungs.nested_run(spec, view, 0, 0, budget)
+    assert cell["score"] == full.score
+    # the cell keeps what any shorter budget's score is read off: the curve and the start
+    assert [tuple(r) for r in cell["curve"]] == [tuple(r) for r in full.curve]
+    assert cell["start"] == max(full.controller["init"]["totals"])
 
 
 def test_noise_cost_pools_the_within_view_variance():
