@@ -170,7 +170,14 @@ def analyse(cells: dict, world_seeds: int, controller_seeds: int, full: int) -> 
         r["price_vs_standard"] = _run_variance(y, k) * t / (_run_variance(ys[-1], 1)
                                                              * seconds[-1])
         r["price_vs_standard_ci"], r["seconds_at_best_k"] = ci, t
+    # docs/fidelity.md's r: the start against each world model's mean final score, both
+    # as deviations from the view's mean over its world models
+    start = np.array([[cells[v[0], w, 0]["start"] for w in range(world_seeds)] for v in VIEWS])
+    final = ys[-1].mean(axis=2)
+    r_start = float(np.corrcoef((start - start.mean(1, keepdims=True)).ravel(),
+                                (final - final.mean(1, keepdims=True)).ravel())[0, 1])
     return {"t_world_s": t_world, "t_controller_s": t_ctrl, "rows": rows,
+            "start_vs_final_within_view_r": r_start,
             "views": [v[0] for v in VIEWS], "world_seeds": world_seeds,
             "controller_seeds": controller_seeds,
             "view_means": {v[0]: float(np.mean([cells[v[0], w, c]["score"]
@@ -209,6 +216,8 @@ def markdown(result: dict) -> str:
         f"\n\n{len(result['views'])} views x {result['world_seeds']} world models x "
         f"{result['controller_seeds']} controllers; t_world {result['t_world_s']:.0f} s, "
         f"t_controller {result['t_controller_s']:.0f} s a run (two processes on the cores); "
+        f"within-view r of the start with the world model's final score "
+        f"{result['start_vs_final_within_view_r']:.2f}; "
         f"{result['cpu']}, {result['when']}\n")
 
 
