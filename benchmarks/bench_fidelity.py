@@ -37,6 +37,7 @@ import numpy as np
 import pandas as pd
 from tqdm import tqdm
 
+from vpopt.experiment.files import seed_list
 from vpopt.experiment.runner import cpu_model, iter_runs
 from vpopt.objective import fidelity_stats as fs
 from vpopt.objective.base import RunSpec
@@ -56,11 +57,6 @@ SPAN = [("a", "paper", 0, 30), ("b", "paper", 45, 30), ("c", "paper", 90, 30),
         ("steep", "paper", 0, 80), ("grazing", "paper", 45, 12),
         ("behind", "paper", 180, 15), ("hidden", "occluded", 270, 15),
         ("clear", "occluded", 90, 15)]
-
-
-def seed_list(root_seed: int, n: int) -> list[int]:
-    """The paired seeds a study or grid with this root seed uses (bench_signal's)."""
-    return [int(s) for s in np.random.SeedSequence([root_seed, 0]).generate_state(n)]
 
 
 def scene_of(name: str) -> SceneConfig:

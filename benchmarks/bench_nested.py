@@ -35,6 +35,7 @@ from pathlib import Path
 import numpy as np
 from tqdm import tqdm
 
+from vpopt.experiment.files import seed_list
 from vpopt.experiment.runner import cpu_model
 from vpopt.objective import fidelity_stats as fs
 from vpopt.objective.base import RunSpec
@@ -50,11 +51,6 @@ VIEWS = [("a", "paper", 0, 30), ("c", "paper", 90, 30), ("f", "paper", 90, 45),
          ("steep", "paper", 0, 80), ("behind", "paper", 180, 15),
          ("hidden", "occluded", 270, 15)]
 GENERATIONS = (0, 5, 10, 15, 20, 30, 40, 50, 60)
-
-
-def seed_list(root_seed: int, n: int) -> list[int]:
-    """The paired seeds a study or grid with this root seed uses (bench_signal's)."""
-    return [int(s) for s in np.random.SeedSequence([root_seed, 0]).generate_state(n)]
 
 
 def cell_path(out: Path, label: str, w: int, c: int) -> Path:

@@ -34,6 +34,7 @@ from pathlib import Path
 import numpy as np
 from tqdm import tqdm
 
+from vpopt.experiment.files import seed_list
 from vpopt.experiment.runner import run_many
 from vpopt.objective.base import RunSpec
 from vpopt.objective.budget import Budget, get_budget
@@ -48,11 +49,6 @@ PAPER = [(label, float(t), float(p)) for label, t, p in PAPER_GRID]
 FAR = [("down", 0.0, 90.0), ("behind", 180.0, 15.0), ("occluded", 225.0, 20.0)]
 OBJECTIVE = "vpopt.objective:evaluate"
 STATS_SEED = 0  # seeds the bootstrap of the per-viewpoint intervals
-
-
-def seed_list(root_seed: int, n: int) -> list[int]:
-    """The paired seeds, as a study or grid with this root seed derives them."""
-    return [int(s) for s in np.random.SeedSequence([root_seed, 0]).generate_state(n)]
 
 
 def result_name(label: str, seed_index: int) -> str:
