@@ -117,7 +117,37 @@ def ratios(results: dict[str, dict[str, Any]]) -> dict[str, float] | None:
     if "missing" in plain or "missing" in mf or not plain["total_cpu_s"]:
         return None
     return {"total": mf["total_cpu_s"] / plain["total_cpu_s"],
-            "search": mf["search_cpu_s"] / plain["search_cpu_s"]}
+            "search": mf["search_cpu_s"] / plain["search_cpu_s"],
+            "confirm": (mf["stages"]["confirm"]["cpu_s"] / plain["stages"]["confirm"]["cpu_s"]
+                        if plain["stages"]["confirm"]["cpu_s"] else float("nan"))}
+
+
+def floor_statement(ratio: dict[str, float]) -> str:
+    """What bounds the total ratio: the cheap rungs act on the mapping stages only.
+
+    The races are the same rule at the same rung on both sides; their size is set by the
+    seed noise and by how close the raced pair is, not by the fidelities. So the total
+    ratio can reach 1/3 only if the mapping stages' ratio is well below it."""
+    if ratio["search"] > 1 / 3:
+        return (f"the mapping stages' ratio, {ratio['search']:.2f}, is already above 1/3, "
+                "and the races (ratio "
+                f"{ratio['confirm']:.2f}) do not depend on the fidelities: the target on "
+                "totals is out of reach for these two studies")
+    return "the mapping stages alone meet 1/3"
+
+
+def run_counts(results: dict[str, dict[str, Any]]) -> dict[str, float] | None:
+    """The same ratios in decision-rung runs (search, confirm, checks; the screen is
+    apart), which the load on the cores does not change as it changes ``compute_s``."""
+    plain, mf = results["plain"], results["multi-fidelity"]
+    if "missing" in plain or "missing" in mf:
+        return None
+    n = {k: {s: r["stages"][s]["runs"] for s in STAGES[1:]} for k, r in
+         (("plain", plain), ("mf", mf))}
+    mapping = {k: v["search"] + v["check"] for k, v in n.items()}
+    return {"plain_runs": sum(n["plain"].values()), "mf_runs": sum(n["mf"].values()),
+            "total": sum(n["mf"].values()) / sum(n["plain"].values()),
+            "search": mapping["mf"] / mapping["plain"]}
 
 
 def main() -> None:
@@ -127,12 +157,18 @@ def main() -> None:
     if ratio is not None:
         text += (f"\n\nmulti-fidelity / plain CPU seconds: {ratio['total']:.2f} in all "
                  f"(target <= 0.33), {ratio['search']:.2f} for the search stages "
-                 "(screen + trials + map checks against trials: what maps the region)")
+                 "(screen + trials + map checks against trials: what maps the region), "
+                 f"{ratio['confirm']:.2f} for the races; {floor_statement(ratio)}")
+    counts = run_counts(results)
+    if counts is not None:
+        text += (f"\n\ndecision-rung runs: {counts['mf_runs']} against {counts['plain_runs']}, "
+                 f"{counts['total']:.2f} in all, {counts['search']:.2f} for the mapping "
+                 "stages (the screen's pixel-probe runs apart)")
     print(text)
     OUT.mkdir(exist_ok=True)
     (OUT / "known-truth.md").write_text(text + "\n")
     (OUT / "known-truth.json").write_text(
-        json.dumps({"studies": results, "ratio": ratio}, indent=2) + "\n")
+        json.dumps({"studies": results, "ratio": ratio, "runs": counts}, indent=2) + "\n")
 
 
 if __name__ == "__main__":

@@ -157,6 +157,26 @@ def test_equivalent_sequential():
     assert same.reason == "equivalent" and same.chosen == 0 and same.survivors == (0, 1)
 
 
+def test_sign_only_removal_is_equivalent_only_within_delta():
+    """A triangle closed at n0 removes the loser by sign alone; it is tied with the chosen
+    only if its deficit plus the band sqrt(h2 S2 / r) is within delta, else eliminated."""
+    gen = np.random.default_rng(7)
+    base = -7 + 2.0 * gen.standard_normal(10)
+    noise = 0.5 * gen.standard_normal(10)
+    h2 = kn_constants(2, 10, 0.05)[1]
+    for lead, tied in ((1.6, False), (0.1, True)):
+        x = base + lead + noise - noise.mean()  # deficit exactly `lead`
+        band = np.sqrt(h2 * np.var(x - base, ddof=1) / 10)
+        assert h2 * np.var(x - base, ddof=1) / 1.6**2 < 10  # the triangle closes at n0
+        s = select([list(base), list(x)], 1.6)
+        assert s.done and s.chosen == 1 and s.stage == 10
+        assert bool(lead + band <= 1.6) == tied
+        if tied:
+            assert s.reason == "equivalent" and s.survivors == (0, 1)
+        else:
+            assert s.reason == "selected" and s.eliminated == {0: 10}
+
+
 def test_fixed_endings():
     full = lfc_table(lead=0.0, seed=5)
     first = select([list(r[:10]) for r in full], 1.0, rule="fixed")

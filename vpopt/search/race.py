@@ -147,9 +147,10 @@ def statement(sel: stats.Selection, labels: list[str], where: dict[str, str],
                 f"{sel.n_seeds[sel.chosen]} seeds).")
     if sel.reason == "equivalent":
         members = ", ".join(name[i] for i in sel.survivors)
-        return (f"These survivors are equivalent within δ = {delta:.3g}: {members}. Any of "
-                f"them is within δ of the best with {pct} confidence; choose on other "
-                f"grounds ({name[sel.chosen]} has the highest mean).")
+        return (f"These survivors are equivalent within δ = {delta:.3g}: {members}. "
+                f"{name[sel.chosen]} has the highest mean and is within δ of the best with "
+                f"{pct} confidence; each other one trails it by less than δ by the race's "
+                "bound, so choose among them on other grounds.")
     remain = ", ".join(name[i] for i in sel.survivors)
     could = ("" if detectable is None else f" (these seeds could detect a difference of "
              f"{detectable:.3g} with 80% power)")

@@ -48,7 +48,9 @@ the same guarantee, with ``N`` fixed before any candidate is compared.
 Endings (``Selection.reason``): ``"selected"``, one survivor; ``"equivalent"``, the
 chosen (largest mean) and others the procedure never separated from it are all in
 ``survivors`` (KN: removed at the last stage only by the sign of the difference, their
-pair's region having closed; fixed: ``mean_c - mean_i <= t sqrt(S2_ci / N) <= delta``);
+pair's region having closed; fixed: not eliminated at ``N``), each shown within
+``delta`` of the chosen: ``mean_c - mean_i + sqrt(h2 S2_ci / r) <= delta`` (fixed:
+``t sqrt(S2_ci / N)`` for the band); any other is eliminated;
 ``"max_seeds"``, the cap reached with several survivors: ``chosen`` is ``None`` (no
 guarantee) and ``leader`` the largest mean.
 
@@ -173,9 +175,21 @@ def race(x, n0: int, h2: float, delta: float, variance: str = "running-max",
 
 
 def _finish(status, tied, active, out, by_boundary, go, c_r, s2, r, h2, delta) -> None:
-    """Mark replicates that end at stage ``r`` (in place)."""
+    """Mark replicates that end at stage ``r`` (in place).
+
+    A candidate removed at ``r`` by the sign alone (its pair's triangle closed) is *tied*
+    with the one left only if its deficit's upper bound is within ``delta``:
+    ``gap + sqrt(h2 S2_ci / r) <= delta``, the band being KN's analogue of the fixed
+    design's ``t sqrt(S2_ci / N)`` (wider than the paired t's for k = 2). A sign-only
+    removal with a larger bound is an ordinary elimination: the data do not show it
+    within ``delta``, and calling it equivalent would claim what they contradict (the
+    plain known-truth study's race closed at its first stage with the loser +1.59
+    behind, band 1.20, paired p = 0.019)."""
     one = go & (active.sum(axis=1) == 1)
-    tied[one] = out[one] & ~by_boundary[one]
+    rows, c = np.arange(active.shape[0]), active.argmax(axis=1)
+    gap = (c_r[rows, c][:, None] - c_r) / r
+    within = gap + np.sqrt(h2 * s2[rows, c] / r) <= delta
+    tied[one] = (out & ~by_boundary & within)[one]
     status[one] = np.where(tied[one].any(axis=1), EQUIVALENT, SELECTED)
     # exact ties with every remaining pair's region closed: nothing can separate them
     _, _, still_open = _screen(c_r, s2, active, r, h2, delta)
@@ -193,11 +207,12 @@ def fixed_n(s2: np.ndarray, k: int, n0: int, alpha: float, delta: float) -> np.n
     return np.maximum(n0, need).astype(int)
 
 
-def fixed_outcome(x, n_fix, s2, t: float) -> tuple[np.ndarray, np.ndarray]:
+def fixed_outcome(x, n_fix, s2, t: float, delta: float) -> tuple[np.ndarray, np.ndarray]:
     """``(chosen, tied)`` of the fixed design on tables ``x`` ``(reps, k, >= N)``.
 
     ``chosen`` is the largest mean over the first ``N`` seeds; ``tied`` marks the others
-    not worse than it by the one-sided test ``mean_c - mean_i > t sqrt(S2_ci / N)``.
+    whose deficit's one-sided upper bound is within ``delta``:
+    ``mean_c - mean_i + t sqrt(S2_ci / N) <= delta`` (as for KN, :func:`_finish`).
     """
     reps, k, _ = x.shape
     cols = np.broadcast_to((n_fix - 1)[:, None, None], (reps, k, 1))
@@ -205,7 +220,7 @@ def fixed_outcome(x, n_fix, s2, t: float) -> tuple[np.ndarray, np.ndarray]:
     chosen = means.argmax(axis=1)
     rows = np.arange(reps)
     gap = means[rows, chosen][:, None] - means
-    tied = gap <= t * np.sqrt(s2[rows, chosen] / n_fix[:, None])
+    tied = gap + t * np.sqrt(s2[rows, chosen] / n_fix[:, None]) <= delta
     tied[rows, chosen] = False
     return chosen, tied
 
@@ -376,7 +391,7 @@ def _fixed(x, lengths, common) -> Selection:
         return _build(x[0], common, MAX_SEEDS, target, none, np.zeros(k, bool), -1,
                       np.ones(k, bool), s2, None, target)
     chosen, tied = fixed_outcome(x[:, :, :target], np.array([target]), s2[None],
-                                 common["t_crit"])
+                                 common["t_crit"], common["delta"])
     c, tied = int(chosen[0]), tied[0]
     active = np.zeros(k, bool)
     active[c] = True

@@ -121,7 +121,7 @@ def _block(cell, k, reps, delta, alpha, n0, variance, gen, compare_kn):
         res = type(res)(*(np.asarray(f).copy() for f in res))
         for full, part in zip(res, sub, strict=True):
             full[todo] = part
-    chosen_f, _ = fixed_outcome(x, n_fix, s2, bonferroni_t(k, n0, alpha))
+    chosen_f, _ = fixed_outcome(x, n_fix, s2, bonferroni_t(k, n0, alpha), delta)
     used = np.where(res.elim > 0, res.elim, res.stage[:, None])
     return {"ok": good(cell, res.chosen, k, delta), "seeds": used.mean(axis=1),
             "stage": res.stage, "equivalent": res.status == 2,
