@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from vpopt.stats import Selection, select
-from vpopt.stats.selection import kn_constants, race
+from vpopt.stats.selection import bonferroni_t, fixed_outcome, kn_constants, race
 from vpopt.stats.selection_sim import draw, simulate_selection
 
 
@@ -175,6 +175,19 @@ def test_sign_only_removal_is_equivalent_only_within_delta():
             assert s.reason == "equivalent" and s.survivors == (0, 1)
         else:
             assert s.reason == "selected" and s.eliminated == {0: 10}
+
+
+def test_fixed_tie_needs_the_deficit_bound_within_delta():
+    """The fixed design ties a loser with the chosen only if gap + t sqrt(S2/N) <= delta.
+    A gap inside a wide noise band is not shown within delta (the old rule, gap <= band,
+    tied it); a gap of 1 known to +-0.05 is, at delta 1.2."""
+    n, t = 16, bonferroni_t(2, 10, 0.05)
+    x = np.zeros((1, 2, n))
+    x[0, 1] = 1.0  # candidate 1 leads by exactly 1
+    for s2_val, tied in ((9.0, False), (0.01, True)):
+        band = t * math.sqrt(s2_val / n)
+        chosen, tie = fixed_outcome(x, np.array([n]), np.full((1, 2, 2), s2_val), t, 1.2)
+        assert chosen[0] == 1 and bool(tie[0, 0]) == tied == (1.0 + band <= 1.2)
 
 
 def test_fixed_endings():
