@@ -8,10 +8,12 @@ For each chosen rung (``vpopt.objective.fidelity.LADDER``):
 - seed sd and ICC [95% CI] over ``SPAN`` (the paper's six, steep, grazing, behind the
   arm, and the occluded scene's hidden and clear regions) at ``--seeds`` seeds;
 - the Spearman of its view means with ``standard``'s over the committed standard runs
-  (``reports/sphere-standard`` and ``reports/table3-standard``: 33 views, 110 runs) with a
+  (``reports/sphere-standard`` and ``reports/table3-standard``: 33 views, 130 runs) with a
   bootstrap interval, p, and the ceiling ``standard``'s own noise sets
   (``vpopt.objective.fidelity_stats``). The reward-model controller is also read off the
-  committed runs' own records (``controller.init.totals``: the same world models).
+  committed runs' own records (``controller.init.totals``: the same world models). A
+  world-model rung's own runs at the committed views use fresh seeds (``FRESH_ROOT_SEED``)
+  so that they train world models no committed run trained.
 
 Resumable: one small JSON per finished (rung, view, seed) under
 ``benchmarks/fidelity-results/<rung>/<set>/``; the same command continues where it
@@ -83,13 +85,35 @@ def committed_runs() -> pd.DataFrame:
     return runs
 
 
+#: root seed of a world-model rung's runs at the committed views. Those runs must train
+#: world models that no committed `standard` run trained: with the committed runs' own
+#: seeds (root 0) a rung would rebuild the same data and VAE, and its Spearman with
+#: `standard` would measure their shared world-model noise, not agreement on the view.
+#: 7 is no study's root seed (studies/*.toml use 0, 1, 2 and 23).
+FRESH_ROOT_SEED = 7
+
+
+def committed_set(rung_name: str, committed_seeds: int) -> tuple[str, list[int]]:
+    """``(set name, seeds)`` of a rung's runs at the committed views: the committed runs'
+    own seeds for the pixel probe (no world model), fresh ones for a world-model rung,
+    checked against every committed run's seed."""
+    if rung(rung_name).fidelity == "pixel":  # the same name in summary_row
+        return "committed", seed_list(0, committed_seeds)
+    seeds = seed_list(FRESH_ROOT_SEED, committed_seeds)
+    shared = set(seeds) & set(committed_runs()["seed"].astype(int))
+    if shared:
+        raise SystemExit(f"fresh seeds {sorted(shared)} are a committed run's: pick another "
+                         "FRESH_ROOT_SEED")
+    return "committed-fresh", seeds
+
+
 def tasks_for(rung_name: str, views: list, seeds: list[int], committed_seeds: int) -> list:
     """``(set, label, scene, viewpoint, seed_index, seed)`` still missing, seed-major."""
     out = [("span", lab, sc, Viewpoint(t, p), i, s) for i, s in enumerate(seeds)
            for lab, sc, t, p in views]
     views33 = committed_runs().drop_duplicates("view")
-    out += [("committed", v, "paper", Viewpoint(t, p), i, s)
-            for i, s in enumerate(seed_list(0, committed_seeds))
+    set_name, fresh = committed_set(rung_name, committed_seeds)
+    out += [(set_name, v, "paper", Viewpoint(t, p), i, s) for i, s in enumerate(fresh)
             for v, t, p in zip(views33["view"], views33["theta"], views33["phi"], strict=True)]
     return [t for t in out if not result_path(rung_name, t[0], t[1], t[4]).exists()]
 
@@ -188,7 +212,9 @@ def summary_row(name: str, rows: list[dict], standard: dict, committed: dict | N
         costs = [r["cost_s"] for r in rows if r["processes"] == jobs and not r["cached"]]
         row[f"cost_{jobs}"] = float(np.median(costs)) if costs else None
     row["span"] = fs.spread(_groups(rows, "span"))
-    committed = committed if committed is not None else _groups(rows, "committed", "view")
+    if committed is None:  # a rung's own runs at the committed views (committed_set)
+        own = "committed" if rung(name).fidelity == "pixel" else "committed-fresh"
+        committed = _groups(rows, own, "view")
     row["committed_spread"] = fs.spread(committed)
     means = {k: float(np.mean(v)) for k, v in committed.items() if v}
     row["agreement"] = fs.agreement(means, standard) if len(means) >= 3 else None
