@@ -93,27 +93,35 @@ def committed_runs() -> pd.DataFrame:
 FRESH_ROOT_SEED = 7
 
 
-def committed_set(rung_name: str, committed_seeds: int) -> tuple[str, list[int]]:
-    """``(set name, seeds)`` of a rung's runs at the committed views: the committed runs'
-    own seeds for the pixel probe (no world model), fresh ones for a world-model rung,
+def committed_set_name(rung_name: str) -> str:
+    """Where a rung's runs at the committed views are stored: ``committed`` for the pixel
+    probe (the committed runs' own seeds: it trains no world model), ``committed-fresh``
+    for a world-model rung (:data:`FRESH_ROOT_SEED`)."""
+    return "committed" if rung(rung_name).fidelity == "pixel" else "committed-fresh"
+
+
+def committed_seed_list(rung_name: str, n: int, committed: pd.DataFrame) -> list[int]:
+    """The ``n`` seeds of a rung's runs at the committed views; a world-model rung's are
     checked against every committed run's seed."""
-    if rung(rung_name).fidelity == "pixel":  # the same name in summary_row
-        return "committed", seed_list(0, committed_seeds)
-    seeds = seed_list(FRESH_ROOT_SEED, committed_seeds)
-    shared = set(seeds) & set(committed_runs()["seed"].astype(int))
+    if committed_set_name(rung_name) == "committed":
+        return seed_list(0, n)
+    seeds = seed_list(FRESH_ROOT_SEED, n)
+    shared = set(seeds) & set(committed["seed"].astype(int))
     if shared:
         raise SystemExit(f"fresh seeds {sorted(shared)} are a committed run's: pick another "
                          "FRESH_ROOT_SEED")
-    return "committed-fresh", seeds
+    return seeds
 
 
 def tasks_for(rung_name: str, views: list, seeds: list[int], committed_seeds: int) -> list:
     """``(set, label, scene, viewpoint, seed_index, seed)`` still missing, seed-major."""
     out = [("span", lab, sc, Viewpoint(t, p), i, s) for i, s in enumerate(seeds)
            for lab, sc, t, p in views]
-    views33 = committed_runs().drop_duplicates("view")
-    set_name, fresh = committed_set(rung_name, committed_seeds)
-    out += [(set_name, v, "paper", Viewpoint(t, p), i, s) for i, s in enumerate(fresh)
+    committed = committed_runs()
+    views33 = committed.drop_duplicates("view")
+    set_name = committed_set_name(rung_name)
+    seeds33 = committed_seed_list(rung_name, committed_seeds, committed)
+    out += [(set_name, v, "paper", Viewpoint(t, p), i, s) for i, s in enumerate(seeds33)
             for v, t, p in zip(views33["view"], views33["theta"], views33["phi"], strict=True)]
     return [t for t in out if not result_path(rung_name, t[0], t[1], t[4]).exists()]
 
@@ -212,9 +220,8 @@ def summary_row(name: str, rows: list[dict], standard: dict, committed: dict | N
         costs = [r["cost_s"] for r in rows if r["processes"] == jobs and not r["cached"]]
         row[f"cost_{jobs}"] = float(np.median(costs)) if costs else None
     row["span"] = fs.spread(_groups(rows, "span"))
-    if committed is None:  # a rung's own runs at the committed views (committed_set)
-        own = "committed" if rung(name).fidelity == "pixel" else "committed-fresh"
-        committed = _groups(rows, own, "view")
+    if committed is None:  # a rung's own runs at the committed views
+        committed = _groups(rows, committed_set_name(name), "view")
     row["committed_spread"] = fs.spread(committed)
     means = {k: float(np.mean(v)) for k, v in committed.items() if v}
     row["agreement"] = fs.agreement(means, standard) if len(means) >= 3 else None
