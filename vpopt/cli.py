@@ -89,6 +89,23 @@ def _os_error(exc: OSError) -> str:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
+    """Run one command; every exit, ``--help``'s and argparse's own included, goes through
+    the broken-pipe handling here (Python's documented recipe: flush stdout inside the
+    handler, then point stdout at devnull so the interpreter's final flush is silent)."""
+    try:
+        try:
+            status = _main(argv)
+        except SystemExit:  # argparse: --help (0) and usage errors (2)
+            sys.stdout.flush()
+            raise
+        sys.stdout.flush()
+        return status
+    except BrokenPipeError:  # the reader left (`vpopt status ... | head`): not vpopt's error
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())  # no flush error at exit
+        return 141
+
+
+def _main(argv: Sequence[str] | None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
     command = next((a for a in argv if a in COMMANDS), None)
     parser = build_parser(only=command)
@@ -102,9 +119,8 @@ def main(argv: Sequence[str] | None = None) -> int:
             return int(module.run(args) or 0)
     except ValueError as exc:
         return _fail(args.command, str(exc), 2)
-    except BrokenPipeError:  # the reader left (`vpopt status ... | head`): not vpopt's error
-        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())  # no flush error at exit
-        return 141
+    except BrokenPipeError:  # handled by main, not reported as a path's error below
+        raise
     except OSError as exc:  # a path that cannot be read or written
         return _fail(args.command, _os_error(exc), 2)
     except KeyboardInterrupt as exc:
