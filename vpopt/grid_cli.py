@@ -35,6 +35,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--n-jobs", type=int, help="processes over all runs (-1: all cores)")
     parser.add_argument("--budget", help=f"budget preset ({', '.join(PRESETS)}); replaces "
                         "the file's [budget] table")
+    parser.add_argument("--scheduler", metavar="ADDRESS", help="run every run on the "
+                        "dask.distributed cluster at ADDRESS (tcp://host:8786); sets "
+                        "[compute] backend = \"dask\"")
     parser.add_argument("--runs-dir", help="the objective's run cache (default: runs)")
     parser.add_argument("--reports-dir", help="folder of reports/<name>/ (default: reports)")
     parser.add_argument("--name", help="grid name (default: the file's name or stem)")
@@ -50,7 +53,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 def overrides(args: argparse.Namespace) -> dict[str, Any]:
     """The flags that were given, as ``load_grid`` overrides."""
     return {"seeds": args.seeds, "n_jobs": args.n_jobs, "budget": args.budget,
-            "runs_dir": args.runs_dir, "reports_dir": args.reports_dir, "name": args.name}
+            "runs_dir": args.runs_dir, "reports_dir": args.reports_dir, "name": args.name,
+            "scheduler": args.scheduler}
 
 
 def run(args: argparse.Namespace) -> int:

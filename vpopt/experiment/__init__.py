@@ -7,6 +7,8 @@ one runner, one seed list, one run-record type and one writer of ``runs.csv`` /
 
 - :mod:`~vpopt.experiment.runner`: ``resolve_objective``, ``run_one``, ``run_many``,
   ``iter_runs`` (loky processes), ``machine_info``.
+- :mod:`~vpopt.experiment.compute`: the ``[compute]`` table (``ComputeConfig``) and the
+  Dask session that sends every run to a ``dask.distributed`` cluster.
 - :mod:`~vpopt.experiment.records`: ``RUN_COLUMNS``/``CURVE_COLUMNS``, ``run_row``,
   ``write_run_tables``, ``paper_label``.
 - :mod:`~vpopt.experiment.files`: the study/grid file loader core and ``seed_list``.

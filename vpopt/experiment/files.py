@@ -21,6 +21,7 @@ from typing import Any
 import numpy as np
 
 from vpopt.config import doc, read_toml, replace_checked
+from vpopt.experiment.compute import ComputeConfig
 from vpopt.objective.base import DEFAULT_OBJECTIVE, RunSpec
 from vpopt.objective.budget import Budget, get_budget
 from vpopt.scene.config import SceneConfig
@@ -62,6 +63,7 @@ class ExperimentConfig:
     reports_dir: str = doc("folder of reports/<name>/", default="reports")
     budget: Budget = field(default_factory=lambda: get_budget("quick"))
     scene: SceneConfig = field(default_factory=SceneConfig)
+    compute: ComputeConfig = field(default_factory=ComputeConfig)
     source_text: str = doc("the file's text (provenance)", default="")
     source_path: str = doc("the file's path (provenance)", default="")
 
@@ -84,7 +86,7 @@ def check_common(config: Any) -> None:
             f"(a folder name), got {config.name!r}")
     require(bool(OBJECTIVE.match(config.objective)),
             f"objective must be 'package.module:attribute', got {config.objective!r}")
-    require(config.n_jobs >= 1 or config.n_jobs == -1,
+    require(isinstance(config.n_jobs, int) and (config.n_jobs >= 1 or config.n_jobs == -1),
             f"n_jobs must be >= 1 or -1 (all cores), got {config.n_jobs!r}")
     require(config.root_seed >= 0, f"root_seed must be >= 0, got {config.root_seed!r}")
 
@@ -155,13 +157,19 @@ def build_config(cls: type, data: dict[str, Any], *, kind: str, default_name: st
     return dataclasses.replace(replace_checked(cls(), data), **nested)
 
 
+def compute_section(values: dict[str, Any]) -> ComputeConfig:
+    """The ``[compute]`` table (:class:`~vpopt.experiment.compute.ComputeConfig`)."""
+    return build_section(ComputeConfig, "compute", values, "")
+
+
 def apply_overrides(data: dict[str, Any], overrides: dict[str, Any], *,
                     table_keys: dict[str, tuple[str, str]] | None = None,
                     renames: dict[str, str] | None = None,
                     shorthand: dict[str, str] | None = None) -> dict[str, Any]:
     """Merge command-line flags into a parsed file (``None`` means not given).
 
-    ``budget`` (a preset name) replaces the whole ``[budget]`` table; a flag in
+    ``budget`` (a preset name) replaces the whole ``[budget]`` table; ``scheduler`` (an
+    address) sets ``[compute] backend = "dask"`` and its scheduler; a flag in
     ``table_keys`` sets one key of a table (``{"storage": ("storage", "url")}``); others
     set a top-level key, renamed by ``renames``.
     """
@@ -171,6 +179,10 @@ def apply_overrides(data: dict[str, Any], overrides: dict[str, Any], *,
             continue
         if key == "budget":
             data["budget"] = {"preset": value}
+        elif key == "scheduler":
+            current = data.get("compute", {})
+            if isinstance(current, dict):  # anything else is reported by build_config
+                data["compute"] = {**current, "backend": "dask", "scheduler": value}
         elif key in (table_keys or {}):
             table, sub = (table_keys or {})[key]
             current = data.get(table, {})

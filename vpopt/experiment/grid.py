@@ -33,6 +33,7 @@ import pandas as pd
 from tqdm import tqdm
 
 from vpopt.atomic import write_json_atomic
+from vpopt.experiment import compute
 from vpopt.experiment.grid_config import GridConfig
 from vpopt.experiment.records import (
     RUN_COLUMNS,
@@ -43,6 +44,7 @@ from vpopt.experiment.records import (
     write_run_tables,
 )
 from vpopt.experiment.runner import iter_runs, machine_info
+from vpopt.masking import scrub
 from vpopt.objective.result import package_versions
 
 log = logging.getLogger("vpopt.grid")
@@ -154,7 +156,7 @@ def _write_meta(config: GridConfig, records: list[dict[str, Any]], computed: int
             "all_versions": distinct, "n_runs": len(records) or old.get("n_runs", 0),
             "created": old.get("created") if same and old.get("created") else _now(),
             "argv": sys.argv}
-    write_json_atomic(path, meta)
+    write_json_atomic(path, scrub(meta))  # no password of any URL in the record
 
 
 def _now() -> str:
@@ -178,8 +180,16 @@ def _identity_note(config: GridConfig) -> str:
 
 
 def run_grid(config: GridConfig, *, progress: bool = True) -> GridResult:
-    """Run (or resume) every ``(viewpoint, seed)`` of ``config``; see the module docstring."""
+    """Run (or resume) every ``(viewpoint, seed)`` of ``config``; see the module docstring.
+
+    The runs compute where ``[compute]`` says (:mod:`vpopt.experiment.compute`); this
+    process writes every table and ``grid.json`` from the records they return."""
     config.run_spec().resolve()  # a bad objective fails before any work
+    with compute.session(config.compute):
+        return _run_grid(config, progress)
+
+
+def _run_grid(config: GridConfig, progress: bool) -> GridResult:
     config.report_dir.mkdir(parents=True, exist_ok=True)
     jobs = config.jobs()
     tables = _Tables(config)

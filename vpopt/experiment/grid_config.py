@@ -13,6 +13,7 @@ Layout (every key optional; the defaults are the paper's Table I/III design)::
     [budget] preset = "paper"  generations = 200                   (Budget overrides)
     [scene]  visual_detail = "simplified"                          (SceneConfig fields)
     [stats]  test = "bootstrap-t"  correction = "holm"  alpha = 0.05  (StatsSpec)
+    [compute] backend = "dask"  scheduler = "tcp://host:8786"      (ComputeConfig)
 
 Unknown keys, wrong types and out-of-range values (a tilt outside (0, 90], an empty grid,
 a repeated pan) raise ``ValueError`` naming the key, the value and what is allowed,
@@ -33,6 +34,7 @@ from vpopt.experiment.files import (
     ExperimentConfig,
     build_config,
     build_section,
+    compute_section,
     load_config,
     require,
     scene_section,
@@ -126,6 +128,7 @@ class GridConfig(ExperimentConfig):
         for key in ("grid", "budget", "scene"):
             d[key] = getattr(self, key).to_dict()
         d["stats"] = dataclasses.asdict(self.stats)
+        d["compute"] = self.compute.to_dict()
         return d
 
 
@@ -135,6 +138,7 @@ _SECTIONS = {
     "budget": lambda values: budget_from_table(values, "paper"),
     "scene": lambda values: scene_section(values, _RADIUS),
     "stats": lambda values: build_section(StatsSpec, "stats", values, _RADIUS),
+    "compute": compute_section,
 }
 
 
@@ -147,8 +151,9 @@ def from_dict(data: dict[str, Any], *, default_name: str = "table3") -> GridConf
 def apply_overrides(data: dict[str, Any], overrides: dict[str, Any]) -> dict[str, Any]:
     """Merge command-line flags into a parsed grid file (``None`` means not given).
 
-    Keys: ``seeds``, ``n_jobs``, ``runs_dir``, ``reports_dir``, ``name`` (top-level keys)
-    and ``budget`` (a preset name: replaces the whole ``[budget]`` table).
+    Keys: ``seeds``, ``n_jobs``, ``runs_dir``, ``reports_dir``, ``name`` (top-level keys),
+    ``budget`` (a preset name: replaces the whole ``[budget]`` table) and ``scheduler``
+    (``[compute] backend = "dask"`` at that address).
     """
     return merge_flags(data, overrides)
 

@@ -4,7 +4,8 @@ A run is ``spec.resolve().evaluate(spec, viewpoint, seed)`` (the ``Objective`` c
 :mod:`vpopt.objective.base`; a finished run, found under any compute resolution its
 budget admits, is returned from the cache by the objective itself).
 
-Parallel runs use joblib's loky backend with ``inner_max_num_threads=1``: each worker
+Parallel runs use joblib's loky backend (or, inside a Dask session, joblib's dask
+backend: :mod:`vpopt.experiment.compute`) with ``inner_max_num_threads=1``: each worker
 process gets one BLAS/OpenMP (and so torch) thread, because several single-threaded
 trainings beat one trainer fighting over the cores. Workers receive the frozen
 ``RunSpec`` (the objective as its ``module:attribute`` name) and resolve it themselves.
@@ -30,6 +31,7 @@ from typing import Any
 import joblib
 import numpy as np
 
+from vpopt.experiment import compute
 from vpopt.objective.base import RunSpec
 from vpopt.objective.result import RunResult
 from vpopt.scene.viewpoint import Viewpoint
@@ -99,10 +101,16 @@ def safe_run(index: int, spec: RunSpec, viewpoint: Viewpoint, seed: int
 
 
 def _parallel(func: Callable[..., Any], args: list[tuple[Any, ...]], n_jobs: int,
-              ordered: bool) -> Iterator[Any]:
-    """``func(*a)`` for every ``a``: here when one process is asked for, else in loky."""
+              ordered: bool, pool: int | None = None) -> Iterator[Any]:
+    """``func(*a)`` for every ``a``: on the Dask session's cluster if one is open, else
+    here when one process is asked for, else in loky (``pool`` workers when given)."""
+    if compute.active() is not None:
+        yield from compute.dask_parallel(func, args, ordered)
+        return
     n = min((os.cpu_count() or 1) if n_jobs == -1 else n_jobs, len(args))
-    if n <= 1:  # in this process: simple to debug, and what tests of one job use
+    if pool is not None and pool > 1:
+        n = pool  # threads sharing one pool must all ask for the same size (no resize)
+    elif n <= 1:  # in this process: simple to debug, and what tests of one job use
         yield from (func(*a) for a in args)
         return
     with joblib.parallel_config(backend="loky", inner_max_num_threads=1):
@@ -111,15 +119,18 @@ def _parallel(func: Callable[..., Any], args: list[tuple[Any, ...]], n_jobs: int
         yield from parallel(joblib.delayed(func)(*a) for a in args)
 
 
-def run_many(spec: RunSpec, tasks: Sequence[tuple[Viewpoint, int]], n_jobs: int
-             ) -> list[dict[str, Any]]:
+def run_many(spec: RunSpec, tasks: Sequence[tuple[Viewpoint, int]], n_jobs: int, *,
+             pool: int | None = None) -> list[dict[str, Any]]:
     """Records of ``tasks`` (``(viewpoint, seed)`` pairs) in order; ``n_jobs`` processes.
 
     ``n_jobs == 1`` (or one task) runs in this process; otherwise a reusable loky pool is
-    used (started once per process). The first failing run raises.
+    used (started once per process). ``pool``: the size of the one loky pool that several
+    threads share (concurrent trials, :mod:`vpopt.search.concurrent`); every task then
+    runs in it. In a Dask session (:mod:`vpopt.experiment.compute`) every task runs on
+    the cluster. The first failing run raises.
     """
     args = [(spec, vp, int(seed)) for vp, seed in tasks]
-    return list(_parallel(run_one, args, n_jobs, ordered=True))
+    return list(_parallel(run_one, args, n_jobs, ordered=True, pool=pool))
 
 
 def iter_runs(spec: RunSpec, tasks: Sequence[tuple[Viewpoint, int]], n_jobs: int

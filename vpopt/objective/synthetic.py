@@ -1,9 +1,10 @@
 """Synthetic objectives with a known optimum, for tests and the search benchmark.
 
 Each objective here (``wrapped_peak``, ``narrow_peak``, ``sleepy_wrapped_peak``,
-``always_fails``) is an :class:`~vpopt.objective.base.Objective` like the real one,
-and returns a real :class:`~vpopt.objective.result.RunResult`: a noisy learning curve
-of ``budget.n_logged`` logged rewards (capped at 2,000) whose score is its
+``burning_wrapped_peak``, ``always_fails``) is an
+:class:`~vpopt.objective.base.Objective` like the real one, and returns a real
+:class:`~vpopt.objective.result.RunResult`: a noisy learning curve of ``budget.n_logged``
+logged rewards (capped at 2,000) whose score is its
 ``top_quartile_mean``, as in the paper. Everything is seeded by
 ``(landscape, viewpoint, seed)``, so a run is reproducible and two viewpoints
 evaluated with the same seed share the seed's "luck" (a per-seed offset, like a good or
@@ -169,8 +170,18 @@ def _store(name: str, viewpoint: Viewpoint, seed: int, budget: Budget,
     return result
 
 
+def _burn(seconds: float) -> None:
+    """Keep one core busy for ``seconds`` of this process's CPU time (a run's compute)."""
+    end = time.process_time() + seconds
+    x = 0.0
+    while time.process_time() < end:
+        for i in range(2000):
+            x += math.sqrt(i)
+
+
 def _evaluate(name: str, viewpoint: Viewpoint, seed: int, budget: Budget, runs_dir: Path,
-              scene: SceneConfig | None, sleep: float = 0.0) -> RunResult:
+              scene: SceneConfig | None, sleep: float = 0.0, burn: float = 0.0
+              ) -> RunResult:
     key = _cache_key(name, viewpoint, seed, budget, scene)
     folder = Path(runs_dir) / "synthetic"
     if (done := _cached(folder, key)) is not None:
@@ -180,6 +191,7 @@ def _evaluate(name: str, viewpoint: Viewpoint, seed: int, budget: Budget, runs_d
     t0 = time.perf_counter()
     if sleep > 0:
         time.sleep(sleep)
+    _burn(burn)
     score, curve = LANDSCAPES[name].noisy_score(viewpoint.theta, viewpoint.phi, seed,
                                                 budget.n_logged, budget.eval_every)
     return _store(name, viewpoint, seed, budget, scene, score, curve, t0, folder, key)
@@ -189,20 +201,23 @@ class SyntheticObjective(Objective):
     """``landscape``'s noisy score as an :class:`~vpopt.objective.base.Objective`.
 
     ``sleep_env`` names an environment variable of seconds to sleep before computing
-    (default 0.5), for tests that kill a study mid-trial or run workers side by side.
+    (default 0.5), for tests that kill a study mid-trial or run workers side by side;
+    ``burn_env`` one of CPU seconds to burn (default 0.5), for the scaling benchmark.
     """
 
     version = "1"
 
-    def __init__(self, attribute: str, landscape: str, sleep_env: str | None = None) -> None:
+    def __init__(self, attribute: str, landscape: str, sleep_env: str | None = None,
+                 burn_env: str | None = None) -> None:
         self.name = f"{__name__}:{attribute}"
-        self.landscape, self.sleep_env = landscape, sleep_env
+        self.landscape, self.sleep_env, self.burn_env = landscape, sleep_env, burn_env
 
     def evaluate(self, spec: RunSpec, viewpoint: Viewpoint, seed: int, *,
                  progress: bool = False) -> RunResult:
         sleep = float(os.environ.get(self.sleep_env, "0.5")) if self.sleep_env else 0.0
+        burn = float(os.environ.get(self.burn_env, "0.5")) if self.burn_env else 0.0
         return _evaluate(self.landscape, viewpoint, seed, spec.budget, Path(spec.runs_dir),
-                         spec.scene, sleep)
+                         spec.scene, sleep, burn)
 
 
 class FailingObjective(Objective):
@@ -365,6 +380,9 @@ narrow_peak = SyntheticObjective("narrow_peak", "narrow_peak")
 #: ``wrapped_peak`` that first sleeps ``$VPOPT_SYNTHETIC_SLEEP`` seconds (default 0.5).
 sleepy_wrapped_peak = SyntheticObjective("sleepy_wrapped_peak", "wrapped_peak",
                                          "VPOPT_SYNTHETIC_SLEEP")
+#: ``wrapped_peak`` that first burns ``$VPOPT_SYNTHETIC_BURN`` CPU seconds (default 0.5).
+burning_wrapped_peak = SyntheticObjective("burning_wrapped_peak", "wrapped_peak",
+                                          burn_env="VPOPT_SYNTHETIC_BURN")
 always_fails = FailingObjective()
 #: The screen rungs of ``wrapped_peak`` and ``narrow_peak`` (``ScreenField``, rho = 0.7).
 wrapped_peak_screen = SyntheticScreenObjective("wrapped_peak_screen", "wrapped_peak")

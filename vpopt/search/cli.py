@@ -30,7 +30,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--n-trials", type=int, help="COMPLETE trials the study ends with")
     parser.add_argument("--storage", help="Optuna storage URL, e.g. postgresql://user@host/db "
                         "(default sqlite:///reports/<study>/study.db)")
-    parser.add_argument("--n-jobs", type=int, help="processes for one trial's seeds")
+    parser.add_argument("--n-jobs", type=int, help="processes: a trial's seeds, and "
+                        "n_jobs // seeds trials at once")
+    parser.add_argument("--scheduler", metavar="ADDRESS", help="run every run on the "
+                        "dask.distributed cluster at ADDRESS (tcp://host:8786); sets "
+                        "[compute] backend = \"dask\"")
     parser.add_argument("--budget", help=f"budget preset ({', '.join(PRESETS)}); replaces "
                         "the file's [budget] table")
     parser.add_argument("--confirm", type=int, metavar="N",
@@ -45,15 +49,21 @@ def overrides(args: argparse.Namespace) -> dict[str, Any]:
     """The flags that were given, as ``load_study`` overrides."""
     return {"n_trials": args.n_trials, "storage": args.storage, "n_jobs": args.n_jobs,
             "budget": args.budget, "confirm": args.confirm, "seeds": args.seeds,
-            "sampler": args.sampler, "name": args.name}
+            "sampler": args.sampler, "name": args.name, "scheduler": args.scheduler}
+
+
+#: verdicts whose statement is a decision; the others say why there is none
+UNDECIDED = ("max_seeds", "unconfirmed")
 
 
 def _summary(result: Any) -> str:
-    lines = [f"study {result.name}: {result.n_complete}/{result.n_trials} complete trials "
-             f"in {result.storage}"]
+    """The study's last lines: the decision (or why there is none) first, then details."""
+    report = result.report
+    lines = [_decision_line(report)] if report else []
+    lines.append(f"study {result.name}: {result.n_complete}/{result.n_trials} complete "
+                 f"trials in {result.storage}")
     if result.note:
         lines.append(result.note)
-    report = result.report
     if report:
         lines += _answer_lines(report)
     lines.append(f"tables: {result.runs_csv}, {result.curves_csv}")
@@ -62,8 +72,24 @@ def _summary(result: Any) -> str:
     return "\n".join(lines)
 
 
+def _decision_line(report: dict[str, Any]) -> str:
+    """One line in ``best.json``'s words: the decision, or why there is none and what
+    would decide it."""
+    rec = report["recommendation"]
+    if rec["verdict"] not in UNDECIDED:
+        return f"decision ({rec['verdict']}): {rec['statement']}"
+    if rec["verdict"] == "unconfirmed":
+        hint = "a [confirm] stage (n_candidates >= 1) would decide it"
+    else:
+        hint = (f"more seeds could decide it: raise [confirm] max_seeds (now "
+                f"{report['selection']['selection']['max_seeds']}) and run the same "
+                "command again; the race goes on from the runs it has")
+    return f"no decision yet: {rec['statement']} To decide: {hint}."
+
+
 def _answer_lines(report: dict[str, Any]) -> list[str]:
-    """The model's guess, the confirm runs, then the decided answer (in that order)."""
+    """The details under the decision: the model's guess, the confirm runs, the set as
+    good as the best."""
     arg = report.get("model_argmax") or report["recommendation"]
     vp = arg["viewpoint"]
     lines = [f"model's best guess (posterior-mean argmax, before confirmation): "
@@ -78,8 +104,6 @@ def _answer_lines(report: dict[str, Any]) -> list[str]:
             lines.append(f"  {base['label']} (baseline): mean {iv['estimate']:.3f} "
                          f"[{iv['low']:.3f}, {iv['high']:.3f}] over "
                          f"{len(base['confirm']['scores'])} seeds")
-    rec = report["recommendation"]
-    lines.append(f"answer ({rec['verdict']}): {rec['statement']}")
     mcb = report.get("as_good_as_best")
     if mcb:
         names = ", ".join(f"{m['label']} (theta={m['viewpoint']['theta']:.1f} "

@@ -7,7 +7,7 @@ below, which are also the ``--help`` of the dataclasses)::
     objective = "vpopt.objective:evaluate" # module:attribute naming an Objective
     n_trials = 30                          # COMPLETE trials the study ends with
     seeds_per_trial = 2
-    n_jobs = 2                             # seeds of one trial run in parallel
+    n_jobs = 2                             # processes: n_jobs // seeds_per_trial trials at once
     root_seed = 0
     warm_start = true                      # enqueue the paper's six viewpoints first
     [search]   pan = [0, 360]  tilt = [10, 85]  radius = 1.6      (SearchSpace)
@@ -18,6 +18,7 @@ below, which are also the ``--help`` of the dataclasses)::
     [confirm]  n_candidates = 3  seeds = 8                        (ConfirmConfig)
     [fidelities] screen = "pkg.mod:attr"  screen_points = 512  decision = "objective"
                                                                   (FidelityConfig)
+    [compute]  backend = "dask"  scheduler = "tcp://host:8786"    (ComputeConfig)
 
 Unknown keys, wrong types and out-of-range values raise ``ValueError`` naming the key,
 the value and what is allowed, before anything opens a database or runs a trial. This
@@ -40,6 +41,7 @@ from vpopt.experiment.files import (
     ExperimentConfig,
     build_config,
     build_section,
+    compute_section,
     load_config,
     require,
     scene_section,
@@ -48,6 +50,7 @@ from vpopt.experiment.files import (
 from vpopt.experiment.files import (
     apply_overrides as merge_flags,
 )
+from vpopt.masking import mask_url
 from vpopt.objective.budget import budget_from_table
 from vpopt.scene.config import SceneConfig
 from vpopt.scene.viewpoint import PAPER_GRID
@@ -255,7 +258,8 @@ class FidelityConfig:
 class StudyConfig(ExperimentConfig):
     """A whole study. Build it with :func:`load_study` (or ``from_dict``), never by hand."""
 
-    n_jobs: int = doc("processes running one trial's seeds in parallel (-1: all cores)",
+    n_jobs: int = doc("processes running runs in parallel (-1: all cores): a trial's "
+                      "seeds, and floor(n_jobs / seeds_per_trial) trials at once",
                       default=1)
     n_trials: int = doc("COMPLETE trials the study ends with (resuming counts old ones)",
                         default=30)
@@ -322,6 +326,8 @@ class StudyConfig(ExperimentConfig):
             d[key] = getattr(self, key).to_dict()
         for key in ("sampler", "storage", "confirm"):
             d[key] = dataclasses.asdict(getattr(self, key))
+        d["storage"]["url"] = mask_url(d["storage"]["url"])  # never a password in a record
+        d["compute"] = self.compute.to_dict()
         if self.fidelities.enabled:
             d["fidelities"] = dataclasses.asdict(self.fidelities)
         else:
@@ -351,6 +357,7 @@ _SECTIONS = {
     "storage": _section(StorageConfig, "storage"),
     "confirm": _section(ConfirmConfig, "confirm"),
     "fidelities": _section(FidelityConfig, "fidelities"),
+    "compute": compute_section,
 }
 
 
@@ -399,6 +406,7 @@ def apply_overrides(data: dict[str, Any], overrides: dict[str, Any]) -> dict[str
     """Merge command-line overrides into a parsed study file (``None`` means not given).
 
     Keys: ``n_trials``, ``n_jobs``, ``seeds`` (seeds_per_trial), ``storage`` (url),
+    ``scheduler`` (``[compute] backend = "dask"`` at that address),
     ``budget`` (a preset name: replaces the whole ``[budget]`` table), ``confirm``
     (confirm.n_candidates), ``sampler`` (sampler.name), ``name``.
     """

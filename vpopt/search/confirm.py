@@ -34,6 +34,7 @@ from tqdm import tqdm
 from vpopt import stats
 from vpopt.atomic import write_json_atomic
 from vpopt.experiment.runner import machine_info, run_many
+from vpopt.masking import scrub
 from vpopt.objective.result import package_versions
 from vpopt.scene.viewpoint import Viewpoint
 from vpopt.search import race
@@ -164,7 +165,7 @@ def _statistics(config: StudyConfig, scores: list[float], base: list[float] | No
 
 def provenance(config: StudyConfig, study: optuna.Study, storage_url: str) -> dict[str, Any]:
     states = [t.state for t in study.get_trials(deepcopy=False)]
-    return {
+    return scrub({  # no password of any URL (file, flags, storage, scheduler) recorded
         "study": config.name, "study_file": config.source_text,
         "study_file_path": config.source_path, "storage": storage_url,
         "config": config.to_dict(), "seeds": study.user_attrs.get("vpopt_seeds"),
@@ -174,7 +175,7 @@ def provenance(config: StudyConfig, study: optuna.Study, storage_url: str) -> di
         "n_failed": states.count(TrialState.FAIL), "versions": package_versions(),
         "date": dt.datetime.now(dt.UTC).isoformat(timespec="seconds"),
         "worker": worker_info(), "machine": machine_info(), "argv": sys.argv,
-    }
+    })
 
 
 def finalize(study: optuna.Study, config: StudyConfig, storage_url: str,

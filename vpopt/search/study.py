@@ -14,6 +14,10 @@ Order of work, so that a bad input never touches an existing study:
 5. regenerate ``runs.csv``/``curves.csv`` from the storage (also after Ctrl-C), and, when
    no trial is still running elsewhere, recommend, confirm and write ``best.json``.
 
+Every run of it computes where ``[compute]`` says (:mod:`vpopt.experiment.compute`: loky
+here, or a Dask cluster, connected before the storage opens so that a wrong scheduler
+address fails at once); the storage is only ever opened by this process.
+
 A multi-fidelity study (``[fidelities]``) also checks its screen rung before step 2, its
 rungs' versions against the stored ones in step 2, and maps the screen (resumably,
 :mod:`vpopt.search.screen`) before step 4; the sampler and the recommendation then use
@@ -32,6 +36,7 @@ from typing import Any
 import optuna
 from optuna.trial import TrialState
 
+from vpopt.experiment import compute
 from vpopt.search.config import StudyConfig
 from vpopt.search.confirm import finalize
 from vpopt.search.factory import make_sampler
@@ -143,7 +148,8 @@ def run_study(config: StudyConfig, *, progress: bool = True) -> StudyResult:
     try:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", optuna.exceptions.ExperimentalWarning)
-            with open_storage(config.storage_url, config.storage) as handle:
+            with compute.session(config.compute), \
+                    open_storage(config.storage_url, config.storage) as handle:
                 return _run(config, handle, sampler, progress)
     finally:
         optuna.logging.set_verbosity(verbosity)
@@ -161,7 +167,8 @@ def _run(config: StudyConfig, handle: StorageHandle, sampler: optuna.samplers.Ba
     seeds = _seed_list(study, config)
     recovered = recover_dead_trials(study, handle.exclusive)
     _warm_start(study, config, created, handle.exclusive)
-    loop = TrialLoop(study, config, seeds[:config.seeds_per_trial], progress=progress)
+    loop = TrialLoop(study, config, seeds[:config.seeds_per_trial], progress=progress,
+                     storage=handle.storage)
     try:
         if config.fidelities.enabled:
             screen = screen_stage.run_screen(study, config, progress=progress)

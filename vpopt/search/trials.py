@@ -1,5 +1,8 @@
 """The trial loop: one viewpoint per trial, its seeds in parallel, until N are COMPLETE.
 
+With ``n_jobs >= 2 * seeds_per_trial`` several trials run at once instead
+(:mod:`vpopt.search.concurrent`, under the same rules); what follows is the loop of one.
+
 Each iteration runs ``study.optimize(..., n_trials=1)``, which gives Optuna's heartbeat
 thread and stale-trial check on server storages for free, and then counts: the loop
 ends when the study holds ``n_trials`` COMPLETE trials, whoever ran them. Rules that keep
@@ -31,6 +34,7 @@ from tqdm import tqdm
 
 from vpopt.experiment.runner import run_many
 from vpopt.scene.viewpoint import Viewpoint
+from vpopt.search.concurrent import ConcurrentTrials, trials_at_once
 from vpopt.search.config import StudyConfig
 from vpopt.search.space import PAN, RADIUS, TILT
 from vpopt.search.storage import fail_stale, retry_trial, worker_info
@@ -76,9 +80,9 @@ class TrialLoop:
     """Runs trials of ``study`` for ``config`` with the search ``seeds`` (see module doc)."""
 
     def __init__(self, study: optuna.Study, config: StudyConfig, seeds: list[int],
-                 progress: bool = True) -> None:
+                 progress: bool = True, storage: object = None) -> None:
         self.study, self.config, self.seeds = study, config, list(seeds)
-        self.progress = progress
+        self.progress, self.storage = progress, storage
         self.note = ""
         self._current: int | None = None
 
@@ -93,7 +97,10 @@ class TrialLoop:
                    dynamic_ncols=True)
         optuna_log, quiet = logging.getLogger("optuna.study._optimize"), _QuietExpectedFailures()
         optuna_log.addFilter(quiet)
+        width = trials_at_once(self.config.n_jobs, len(self.seeds))
         try:
+            if width > 1:  # several trials at once: vpopt.search.concurrent
+                return ConcurrentTrials(self, width, self.storage).run(bar)
             while True:
                 fail_stale(self.study)
                 complete, running = self._tally(bar)
