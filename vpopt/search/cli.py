@@ -79,12 +79,12 @@ def _decision_line(report: dict[str, Any]) -> str:
     if rec["verdict"] not in UNDECIDED:
         return f"decision ({rec['verdict']}): {rec['statement']}"
     if rec["verdict"] == "unconfirmed":
-        hint = "a [confirm] stage (n_candidates >= 1) would decide it"
+        hint = "a confirm stage ([confirm] n_candidates >= 1, or --confirm N)"
     else:
-        hint = (f"more seeds could decide it: raise [confirm] max_seeds (now "
-                f"{report['selection']['selection']['max_seeds']}) and run the same "
-                "command again; the race goes on from the runs it has")
-    return f"no decision yet: {rec['statement']} To decide: {hint}."
+        hint = (f"more seeds (raise [confirm] max_seeds, now "
+                f"{report['selection']['selection']['max_seeds']}, and run the same "
+                "command again: the race goes on from the runs it has)")
+    return f"no decision yet: {rec['statement']} What could decide it: {hint}."
 
 
 def _answer_lines(report: dict[str, Any]) -> list[str]:
