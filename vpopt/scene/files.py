@@ -46,6 +46,14 @@ SECTIONS: dict[str, dict[str, tuple[str, type]]] = {
     "target": {"diameter": ("target_diameter", float)},
 }
 TOP_LEVEL = {"description": str, "surface": str}
+#: What the file keys that are not a SceneConfig field of their own mean (the reference
+#: docs read them; the other keys' help is their field's).
+KEY_HELP = {
+    "description": "one line saying what the scene is for (not part of the run key)",
+    "robot.urdf": "path of your own URDF file, relative to the scene file; instead of name",
+    "camera.radius": "a fixed camera distance, metres (the same as camera_region.radius "
+                     "= [r, r]; give one of them)",
+}
 LISTS = {"targets": ("name", "position"),
          "obstacles": tuple(f.name for f in dataclasses.fields(Obstacle))}
 

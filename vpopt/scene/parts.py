@@ -13,6 +13,8 @@ import math
 from dataclasses import dataclass
 from typing import Any
 
+from vpopt.config import doc
+
 SHAPES = ("box", "cylinder")
 
 
@@ -38,8 +40,9 @@ def _range(what: str, value: Any) -> tuple[float, float]:
 class Target:
     """A named place the target sphere's centre may be put (world frame, metres)."""
 
-    name: str
-    position: tuple[float, float, float]
+    name: str = doc("the target's name: a table site (near_right, ...) needs no position")
+    position: tuple[float, float, float] = doc(
+        "the sphere's centre, world frame, metres (x, y, z)")
 
     def __post_init__(self) -> None:
         if not isinstance(self.name, str) or not self.name:
@@ -67,13 +70,17 @@ class Obstacle:
     drawn. Neither stops the arm: the scene is kinematic (joints set by IK, no contacts).
     """
 
-    name: str
-    shape: str
-    position: tuple[float, float, float]
-    size: tuple[float, ...]
-    rgba: tuple[float, float, float, float] = (0.35, 0.35, 0.4, 1.0)
-    rpy: tuple[float, float, float] = (0.0, 0.0, 0.0)
-    collides: bool = True
+    name: str = doc("the obstacle's name (in errors and the visibility report)")
+    shape: str = doc(f"{' or '.join(SHAPES)}")
+    position: tuple[float, float, float] = doc("its centre, world frame, metres (x, y, z)")
+    size: tuple[float, ...] = doc("box: full edge lengths x, y, z in its own frame; "
+                                  "cylinder: diameter, height (axis: its local z); metres")
+    rgba: tuple[float, float, float, float] = doc("colour, red, green, blue, alpha in [0, 1]",
+                                                  default=(0.35, 0.35, 0.4, 1.0))
+    rpy: tuple[float, float, float] = doc("roll, pitch, yaw about the world x, y, z axes, "
+                                          "degrees, about its centre", default=(0.0, 0.0, 0.0))
+    collides: bool = doc("true: opaque to the visibility rays and kept clear of the arm's "
+                         "home pose; false: only drawn", default=True)
 
     def __post_init__(self) -> None:
         what = f"obstacle {self.name!r}"
@@ -115,9 +122,12 @@ class CameraRegion:
     wraps around; tilt is above the table plane, ``0 < low <= high <= 90``.
     """
 
-    pan: tuple[float, float] = (0.0, 360.0)
-    tilt: tuple[float, float] = (10.0, 85.0)
-    radius: tuple[float, float] = (1.8, 1.8)
+    pan: tuple[float, float] = doc("pan range [low, high], degrees; spanning 360 it wraps "
+                                   "around", default=(0.0, 360.0))
+    tilt: tuple[float, float] = doc("tilt range [low, high] above the table plane, degrees, "
+                                    "0 < low <= high <= 90", default=(10.0, 85.0))
+    radius: tuple[float, float] = doc("camera distance range [low, high], metres; searched "
+                                      "when low < high", default=(1.8, 1.8))
 
     def __post_init__(self) -> None:
         pan, tilt = _range("camera region pan", self.pan), _range("camera region tilt", self.tilt)
