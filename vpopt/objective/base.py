@@ -67,6 +67,7 @@ class RunSpec:
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "runs_dir", str(self.runs_dir))
+        self.budget.check_data(self.scene.episode_frames, self.scene.n_targets)
 
     def resolve(self) -> Objective:
         """The :class:`Objective` ``self.objective`` names."""

@@ -24,6 +24,8 @@ CONTROLLER_INITS = ("zero", "reward_model")
 #: (every CLI's --help) does not import torch; a test checks the two agree
 DEVICES = ("auto", "cpu", "cuda")
 PRECISIONS = ("auto", "fp32", "bf16")
+#: repeated from ``vpopt.worldmodel.vae.KERNELS`` (no torch import); a test checks they agree
+VAE_KERNELS = ("reference", "fast")
 
 
 @dataclass(frozen=True)
@@ -115,6 +117,13 @@ class Budget:
         "here but ended 3% worse on held-out loss (benchmarks/bench_training.py)",
         default="fp32",
     )
+    vae_kernels: str = doc(
+        "how VAE training computes: reference (every committed run before the decision "
+        "budget) or fast (the same model and parameters: the decoder's first layer as one "
+        "matrix product and channels_last activations, 2-3x the images/s at batch 128 "
+        "here, benchmarks/bench_training.py; equal to rounding, not bit for bit)",
+        default="reference",
+    )
 
     def __post_init__(self) -> None:
         for key in ("rollouts", "vae_epochs", "mdrnn_epochs", "generations", "popsize",
@@ -164,6 +173,9 @@ class Budget:
         if self.train_precision not in ("fp32", "bf16"):
             raise ValueError(f"budget.train_precision must be fp32 or bf16, "
                              f"got {self.train_precision!r}")
+        if self.vae_kernels not in VAE_KERNELS:
+            raise ValueError(f"budget.vae_kernels must be one of {', '.join(VAE_KERNELS)}, "
+                             f"got {self.vae_kernels!r}")
         if self.precision not in PRECISIONS:
             raise ValueError(f"budget.precision must be one of {', '.join(PRECISIONS)}, "
                              f"got {self.precision!r}")
@@ -173,13 +185,58 @@ class Budget:
             )
 
     def to_dict(self) -> dict[str, Any]:
-        return dataclasses.asdict(self)
+        """The budget for run keys and records: every field of ``KEYED_ALWAYS``, and a
+        later field only where it is not at its default (the scene's rule,
+        ``vpopt.scene.config``), so adding a field keeps every committed run's key. A new
+        field's default must therefore reproduce the runs made before it existed."""
+        default = _DEFAULT
+        return {f.name: getattr(self, f.name) for f in dataclasses.fields(self)
+                if f.name in KEYED_ALWAYS or getattr(self, f.name) != getattr(default, f.name)}
+
+    def check_data(self, episode_frames: int, n_targets: int) -> None:
+        """Refuse a budget whose batches cannot be filled from its own data, naming the
+        field: the training rollouts are at least ``rollouts - held-out rollouts`` (the
+        split keeps ``round(heldout_fraction * n)`` of each target's, at least one)."""
+        if self.seq_len > episode_frames:
+            raise ValueError(f"budget.seq_len ({self.seq_len}) exceeds the scene's "
+                             f"{episode_frames} frames an episode")
+        train = self.min_train_rollouts(n_targets)
+        frames, windows = train * episode_frames, train * (episode_frames - self.seq_len + 1)
+        if self.vae_batch > frames:
+            raise ValueError(f"budget.vae_batch ({self.vae_batch}) exceeds the {frames} "
+                             f"training frames of budget.rollouts = {self.rollouts} after "
+                             f"the held-out split; allowed: 1 to {frames}")
+        if self.mdrnn_batch > windows:
+            raise ValueError(f"budget.mdrnn_batch ({self.mdrnn_batch}) exceeds the "
+                             f"{windows} training sequences of budget.rollouts = "
+                             f"{self.rollouts} after the held-out split; allowed: 1 to "
+                             f"{windows}")
+
+    def min_train_rollouts(self, n_targets: int) -> int:
+        """A lower bound on the training rollouts (``split_rollouts``'s rule, the
+        rollouts spread over ``n_targets`` as evenly as ``collect`` does)."""
+        base, extra = divmod(self.rollouts, n_targets)
+        sizes = [base + (i < extra) for i in range(n_targets)]
+        return sum(n - min(n - 1, max(1, round(n * self.heldout_fraction)))
+                   for n in sizes if n > 0)
 
     @property
     def n_logged(self) -> int:
         """Number of logged evaluation rewards (paper: 10,000 / 5 = 2,000)."""
         return self.generations // self.eval_every
 
+
+#: The fields every committed run's key carries: always in ``Budget.to_dict``. A field
+#: added after them is written only when it is not at its default; do not add it here.
+KEYED_ALWAYS = (
+    "name", "rollouts", "heldout_fraction", "vae_epochs", "vae_lr", "vae_kl_tolerance",
+    "vae_batch", "mdrnn_epochs", "mdrnn_lr", "mdrnn_batch", "seq_len", "lr_patience",
+    "stop_patience", "generations", "popsize", "sigma0", "eval_every", "checkpoint_every",
+    "check_collapse", "probe_min_accuracy", "vae_attempts", "mdrnn_reward_weight",
+    "controller_training", "dream_temperature", "dream_rollouts", "dream_check_every",
+    "dream_min_spearman", "controller_init", "init_ridge", "device", "precision",
+    "train_precision")
+_DEFAULT = Budget(name="default", rollouts=100)
 
 PRESETS: dict[str, Budget] = {
     "paper": Budget(name="paper", rollouts=2000, vae_epochs=200, mdrnn_epochs=60,

@@ -100,6 +100,31 @@ def int_seed(ss: np.random.SeedSequence) -> int:
     return int(ss.generate_state(1, np.uint32)[0])
 
 
+#: first spawn key of a variant stream: above any VAE retry's key (``_attempt_seed``)
+_VARIANT_KEY = 1000
+#: the parts of a world model that ``variant_streams`` can draw from another stream
+VARIANT_PARTS = ("vae", "mdrnn")
+
+
+def variant_streams(seed: int, **variant: int) -> dict[str, np.random.SeedSequence]:
+    """``streams(seed)`` with the stream of each part in ``variant`` (``vae``, ``mdrnn``)
+    at a nonzero value ``k`` replaced by its child keyed ``(1000 + k,)``: the same rollouts
+    (and VAE) with another VAE (or MDN-RNN) initialisation and minibatch order. Every value
+    at 0 is ``streams(seed)`` itself."""
+    ss = streams(seed)
+    for part, k in variant.items():
+        if part not in VARIANT_PARTS:
+            raise ValueError(f"unknown world-model part {part!r}; allowed: "
+                             f"{', '.join(VARIANT_PARTS)}")
+        if isinstance(k, bool) or not isinstance(k, int) or k < 0:
+            raise ValueError(f"variant {part} must be a non-negative integer, got {k!r}")
+        if k:
+            base = ss[part]
+            ss[part] = np.random.SeedSequence(base.entropy,
+                                              spawn_key=(*base.spawn_key, _VARIANT_KEY + k))
+    return ss
+
+
 def _attempt_seed(ss: np.random.SeedSequence, attempt: int) -> int:
     """Attempt 0 uses ``ss`` itself; a retry ``k`` a child keyed ``(k,)``: all derived."""
     if attempt == 0:
@@ -202,13 +227,15 @@ class WorldModel:
 
 
 def world_model(viewpoint: Viewpoint, seed: int, budget: Budget, scene: SceneConfig,
-                run_dir: Path, bars: Bars, *, with_mdrnn: bool = True) -> WorldModel:
+                run_dir: Path, bars: Bars, *, with_mdrnn: bool = True,
+                ss: dict[str, np.random.SeedSequence] | None = None) -> WorldModel:
     """Rollouts, their split, the VAE (the recorded retry rule), its latents and probe, and
     the MDN-RNN of one run: every stage before the controller, each from the seed's own
     stream. The cheaper fidelities reuse it (the latent probe stops before the MDN-RNN,
     ``with_mdrnn=False``: the stages before it do not depend on it); so do the
-    benchmarks."""
-    ss = streams(seed)
+    benchmarks. ``ss`` replaces ``streams(seed)`` (the noise-split design,
+    ``vpopt.objective.noise_split``, gives a part of the world model another stream)."""
+    ss = streams(seed) if ss is None else ss
     data, t_data = stages.data_stage(run_dir, viewpoint, scene, budget, ss["data"], bars)
     train_idx, held_idx = split_rollouts(data["corners"], budget.heldout_fraction,
                                          np.random.default_rng(ss["split"]))

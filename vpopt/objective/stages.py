@@ -86,7 +86,7 @@ def vae_stage(run_dir: Path, data: dict, train_idx: np.ndarray, held_idx: np.nda
         frames[train_idx], frames[held_idx], budget, seed,
         lambda e, n, m: tick(heldout=f"{m['heldout_loss']:.1f}"),
         check_collapse=budget.check_collapse,
-        precision=budget.train_precision))
+        precision=budget.train_precision, kernels=budget.vae_kernels))
 
 
 def latents(vae: VAE, frames: np.ndarray, budget: Budget) -> np.ndarray:

@@ -60,10 +60,16 @@ LATENT_RIDGE = 1.0
 
 
 def stage_payload(viewpoint: Viewpoint, seed: int, budget: Budget, scene: SceneConfig,
-                  compute: dict[str, str] | None = None) -> dict:
-    """The shared stage directory's payload (see the module doc)."""
-    return {**pipeline.run_payload(viewpoint, seed, budget, scene, compute),
-            "ladder": STAGES_NAME, "ladder_version": STAGES_VERSION}
+                  compute: dict[str, str] | None = None,
+                  variant: dict[str, int] | None = None) -> dict:
+    """The shared stage directory's payload (see the module doc). A world model whose
+    parts come from other streams (``noise_split.variant_streams``) adds its ``variant``;
+    the plain one (every part from ``seed``) has none, so it keeps its directory."""
+    payload = {**pipeline.run_payload(viewpoint, seed, budget, scene, compute),
+               "ladder": STAGES_NAME, "ladder_version": STAGES_VERSION}
+    if variant and any(variant.values()):
+        payload["variant"] = dict(sorted(variant.items()))
+    return payload
 
 
 def rung_key(payload: dict, name: str, version: str) -> str:
@@ -71,10 +77,11 @@ def rung_key(payload: dict, name: str, version: str) -> str:
 
 
 def finished(spec: RunSpec, viewpoint: Viewpoint, seed: int, budget: Budget, short: str,
-             name: str, version: str) -> RunResult | None:
+             name: str, version: str, variant: dict[str, int] | None = None
+             ) -> RunResult | None:
     """The stored result under any resolution the budget admits (the pipeline's rule)."""
     for compute in admitted(budget.device, budget.precision):
-        payload = stage_payload(viewpoint, seed, budget, spec.scene, compute)
+        payload = stage_payload(viewpoint, seed, budget, spec.scene, compute, variant)
         folder = Path(spec.runs_dir) / run_key(payload)
         stored = load_json(folder / f"{short}.json")
         if stored is not None and stored.get("cache_key") == rung_key(payload, name, version):
@@ -85,12 +92,15 @@ def finished(spec: RunSpec, viewpoint: Viewpoint, seed: int, budget: Budget, sho
 
 
 def world_model(run_dir: Path, viewpoint: Viewpoint, seed: int, budget: Budget,
-                scene: SceneConfig, with_mdrnn: bool, bars: Bars) -> pipeline.WorldModel:
+                scene: SceneConfig, with_mdrnn: bool, bars: Bars,
+                variant: dict[str, int] | None = None) -> pipeline.WorldModel:
     """The pipeline's own stages up to the VAE (and the MDN-RNN if ``with_mdrnn``),
     cached in ``run_dir``: ``pipeline.world_model``, the function the world-model
-    objective runs, so the rungs cannot drift from it."""
+    objective runs, so the rungs cannot drift from it; ``variant`` draws parts from
+    ``pipeline.variant_streams``."""
+    ss = pipeline.variant_streams(seed, **variant) if variant else None
     return pipeline.world_model(viewpoint, seed, budget, scene, run_dir, bars,
-                                with_mdrnn=with_mdrnn)
+                                with_mdrnn=with_mdrnn, ss=ss)
 
 
 def stage_seconds(wm: pipeline.WorldModel) -> dict[str, float]:
@@ -174,29 +184,34 @@ def reward_model_result(wm: pipeline.WorldModel, common: dict, viewpoint: Viewpo
 
 
 def evaluate(spec: RunSpec, viewpoint: Viewpoint, seed: int, budget: Budget, short: str,
-             name: str, version: str, progress: bool = False) -> RunResult:
+             name: str, version: str, progress: bool = False,
+             variant: dict[str, int] | None = None) -> RunResult:
     """Run the rung ``short`` (``"latent_probe"`` or ``"reward_model"``) for one view and
-    seed at ``budget``, cached (see the module doc)."""
+    seed at ``budget``, cached (see the module doc); ``variant``: the world model of
+    ``pipeline.variant_streams(seed, **variant)``, in a directory of its own."""
     import torch
     from threadpoolctl import threadpool_limits
 
     if short not in ("latent_probe", "reward_model"):
         raise ValueError(f"unknown world-model rung {short!r}; allowed: latent_probe, "
                          "reward_model")
-    pipeline.streams(seed)  # a bad seed fails before any lookup
-    done = finished(spec, viewpoint, seed, budget, short, name, version)
+    pipeline.variant_streams(seed, **(variant or {}))  # bad input fails before any lookup
+    done = finished(spec, viewpoint, seed, budget, short, name, version, variant)
     if done is not None:
         return done
     torch.set_num_threads(1)
-    payload = stage_payload(viewpoint, seed, budget, spec.scene)
+    payload = stage_payload(viewpoint, seed, budget, spec.scene, variant=variant)
     run_dir = Path(spec.runs_dir) / run_key(payload)
     run_dir.mkdir(parents=True, exist_ok=True)
     save_json(run_dir / "run.json", payload)
+    if variant and any(variant.values()):
+        reuse_shared_stages(run_dir, stage_payload(viewpoint, seed, budget, spec.scene),
+                            Path(spec.runs_dir), variant)
     bars = Bars(enabled=progress, label=f"{viewpoint.label()} seed={seed} [{short}]")
     common = _common(viewpoint, seed, budget, spec.scene, run_dir, payload, name)
     with threadpool_limits(limits=1):
         wm = world_model(run_dir, viewpoint, seed, budget, spec.scene,
-                         short == "reward_model", bars)
+                         short == "reward_model", bars, variant)
         if short == "latent_probe":
             result = latent_probe_result(wm, common)
         else:
@@ -205,6 +220,21 @@ def evaluate(spec: RunSpec, viewpoint: Viewpoint, seed: int, budget: Budget, sho
     result.cache_key = rung_key(payload, name, version)
     save_json(run_dir / f"{short}.json", result.to_dict())
     return result
+
+
+def reuse_shared_stages(run_dir: Path, plain_payload: dict, runs_dir: Path,
+                        variant: dict[str, int]) -> None:
+    """Link the plain world model's stage files that a variant shares into its directory:
+    the rollouts always (``data`` and ``split`` keep their streams), the VAE when only the
+    MDN-RNN varies. They are what the variant would compute, bit for bit (same streams,
+    same compute: the payload holds it); a missing or unverifiable file is recomputed by
+    its stage as usual."""
+    plain = runs_dir / run_key(plain_payload)
+    shared = ["data.npz"] + ([] if variant.get("vae") else ["vae.ckpt"])
+    for name in shared:
+        source, target = plain / name, run_dir / name
+        if source.exists() and not target.exists():
+            target.hardlink_to(source)
 
 
 def controller_stream(seed: int, controller: int) -> np.random.SeedSequence:

@@ -135,22 +135,31 @@ def check_vae_collapse(model: VAE, frames: Any, lr: float | None = None,
     return s
 
 
+def _memory_format(precision: str, kernels: str) -> torch.memory_format:
+    """``channels_last`` for bf16 and for the fast kernels (oneDNN's layout on a CPU)."""
+    fast = precision == "bf16" or kernels == "fast"
+    return torch.channels_last if fast else torch.contiguous_format
+
+
 def _vae_epoch(model: VAE, frames: np.ndarray, batch: int, gen: torch.Generator,
                optimizer: torch.optim.Optimizer | None,
-               kl_tolerance: float = 0.0, precision: str = "fp32") -> dict[str, float]:
+               kl_tolerance: float = 0.0, precision: str = "fp32",
+               kernels: str = "reference") -> dict[str, float]:
     """One pass over ``frames``: shuffled and trained if ``optimizer``, else evaluated.
 
     ``precision="bf16"``: the forward pass under bf16 autocast on ``channels_last``
     images; the loss, the gradients' accumulation and the weights stay fp32.
+    ``kernels``: ``vpopt.worldmodel.vae``'s module doc.
     """
     n = frames.shape[0]
     order = torch.randperm(n, generator=gen).numpy() if optimizer is not None else np.arange(n)
     meter = MeanMeter()
-    fmt = torch.channels_last if precision == "bf16" else torch.contiguous_format
+    fmt = _memory_format(precision, kernels)
     for i in range(0, n, batch):
         x = to_float_images(frames[order[i:i + batch]], frames.shape[1])
         with autocast(torch.device("cpu"), precision):
-            recon, mu, log_sigma = model(x.contiguous(memory_format=fmt), generator=gen)
+            recon, mu, log_sigma = model(x.contiguous(memory_format=fmt), generator=gen,
+                                         kernels=kernels)
         parts = vae_loss(recon.float(), x, mu.float(), log_sigma.float(), kl_tolerance)
         if optimizer is not None:
             optimizer.zero_grad(set_to_none=True)
@@ -163,13 +172,15 @@ def _vae_epoch(model: VAE, frames: np.ndarray, batch: int, gen: torch.Generator,
 def train_vae(frames_train: Any, frames_heldout: Any, budget: TrainingBudget, seed: int,
               progress: Progress | None = None, *, latent_dim: int = 32,
               check_collapse: bool = True, eval_batch: int = 256,
-              precision: str = "fp32") -> tuple[VAE, dict[str, Any]]:
+              precision: str = "fp32", kernels: str = "reference"
+              ) -> tuple[VAE, dict[str, Any]]:
     """Train a ``VAE`` on ``frames_train``, early-stopped on ``frames_heldout``.
 
     Frames: uint8 ``(..., 3, 64, 64)`` (e.g. ``(R, T, 3, 64, 64)``), split by rollout by the
     caller. Uses ``budget.vae_lr``, ``vae_batch``, ``vae_epochs``, ``vae_kl_tolerance``,
     ``lr_patience`` and ``stop_patience`` (see ``fitting``); ``precision`` "bf16" trains
-    under bf16 autocast (see ``_vae_epoch``). Returns the best-held-out model
+    under bf16 autocast (see ``_vae_epoch``), ``kernels`` "fast" with the fast kernels
+    (``vpopt.worldmodel.vae``). Returns the best-held-out model
     (eval mode) and the history of ``fitting.fit`` plus ``n_train``, ``n_heldout`` and
     ``collapse`` (the diagnostics on the held-out frames). Raises ``VAECollapseError`` if
     the model collapsed (with ``check_collapse``); the error's ``stats``, ``history`` and
@@ -177,25 +188,28 @@ def train_vae(frames_train: Any, frames_heldout: Any, budget: TrainingBudget, se
     expected to trip it: pass ``check_collapse=False`` there (the stats are still recorded).
     """
     train, held = flat_frames(frames_train), flat_frames(frames_heldout)
+    if budget.vae_batch > train.shape[0]:
+        raise ValueError(f"budget.vae_batch ({budget.vae_batch}) exceeds the "
+                         f"{train.shape[0]} training frames")
     schedule = Schedule(budget.vae_lr, budget.vae_epochs, budget.vae_batch,
                         budget.lr_patience, budget.stop_patience)
     with seeded_init(seed):
         model = VAE(latent_dim=latent_dim, channels=train.shape[1])
-    if precision == "bf16":
-        model = model.to(memory_format=torch.channels_last)
+    model = model.to(memory_format=_memory_format(precision, kernels))
     train_gen = generator(seed, 1)
     # the same (KL-tolerant) objective is trained and early-stopped on
     tol = budget.vae_kl_tolerance
 
     def evaluate() -> dict[str, float]:
-        return _vae_epoch(model, held, eval_batch, generator(seed, 2), None, tol, precision)
+        return _vae_epoch(model, held, eval_batch, generator(seed, 2), None, tol, precision,
+                          kernels)
 
     history = fit("VAE", model,
                   lambda opt: _vae_epoch(model, train, schedule.batch, train_gen, opt, tol,
-                                         precision),
+                                         precision, kernels),
                   evaluate, schedule, progress)
     history.update(n_train=int(train.shape[0]), n_heldout=int(held.shape[0]),
-                   precision=precision)
+                   precision=precision, kernels=kernels)
     model = model.to(memory_format=torch.contiguous_format)
     if not check_collapse:
         history["collapse"] = vae_collapse_stats(model, held, seed=seed)

@@ -13,6 +13,14 @@ between and a sigmoid at the end (1 -> 5 -> 13 -> 30 -> 64 pixels).
 
 Sampling (paper Eq. 1): ``z = mu + eps * sigma``, ``eps ~ N(0, I)``, ``sigma = exp(log_sigma)``.
 The paper's encoder emits ``log sigma^2``; ``log sigma`` is the same quantity halved.
+
+Kernels (``KERNELS``): ``"reference"`` computes every layer with its own module, as every
+committed run did. ``"fast"`` computes the same function of the same parameters faster on
+a CPU: the decoder's first transposed convolution, whose input is 1x1, as one matrix
+product ``(N, 1024) @ (1024, 128 * 5 * 5)`` (torch's CPU path for a transposed convolution
+ran it at a quarter of the matrix product's speed), with the activations after it in
+``channels_last``. The sums run in another order, so the two agree to rounding, not bit
+for bit; which one trained a model is part of the run's budget.
 """
 
 from __future__ import annotations
@@ -22,6 +30,8 @@ from typing import Any
 import numpy as np
 import torch
 from torch import nn
+
+KERNELS = ("reference", "fast")
 
 
 class VAE(nn.Module):
@@ -56,13 +66,23 @@ class VAE(nn.Module):
         h = self.encoder(x)
         return self.fc_mu(h), self.fc_log_sigma(h)
 
-    def decode(self, z: torch.Tensor) -> torch.Tensor:
-        """``z (N, L)`` -> reconstruction ``(N, C, 64, 64)`` in (0, 1)."""
-        h = torch.relu(self.decoder_fc(z)).view(z.shape[0], -1, 1, 1)
-        return self.decoder(h)
+    def decode(self, z: torch.Tensor, kernels: str = "reference") -> torch.Tensor:
+        """``z (N, L)`` -> reconstruction ``(N, C, 64, 64)`` in (0, 1); ``kernels`` as in
+        the module doc."""
+        h = torch.relu(self.decoder_fc(z))
+        if kernels == "reference":
+            return self.decoder(h.view(z.shape[0], -1, 1, 1))
+        if kernels != "fast":
+            raise ValueError(f"unknown VAE kernels {kernels!r}; allowed: {', '.join(KERNELS)}")
+        first = self.decoder[0]  # ConvTranspose2d(1024, 128, 5) of a 1x1 input: a matmul
+        side = first.kernel_size[0]
+        y = (h @ first.weight.flatten(1)).view(z.shape[0], first.out_channels, side, side)
+        y = (y + first.bias.view(1, -1, 1, 1)).contiguous(memory_format=torch.channels_last)
+        return self.decoder[1:](y)
 
     def forward(
-        self, x: torch.Tensor, generator: torch.Generator | None = None
+        self, x: torch.Tensor, generator: torch.Generator | None = None,
+        kernels: str = "reference",
     ) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
         """``x (N, C, 64, 64)`` -> ``(reconstruction, mu, log_sigma)``.
 
@@ -72,7 +92,7 @@ class VAE(nn.Module):
         mu, log_sigma = self.encode(x)
         eps = torch.randn(mu.shape, generator=generator, dtype=mu.dtype, device=mu.device)
         z = mu + eps * log_sigma.exp()
-        return self.decode(z), mu, log_sigma
+        return self.decode(z, kernels), mu, log_sigma
 
 
 def vae_loss(

@@ -1,0 +1,247 @@
+"""Where a world model's noise comes from, and what a world-model budget's noise costs.
+
+Every cell is one world model read at G = 0: the reward-model start of
+``vpopt.objective.world_rungs`` (data, VAE, MDN-RNN, then the controller the rollouts'
+rewards imply, one real evaluation of each target), whose score predicts the 60-generation
+score (within-view r = 0.84 over 12 world models, docs/fidelity.md). Two designs:
+
+- ``--split``: ``standard``'s world models in ``noise_split``'s staggered nested design
+  (five world models a view: seeds s0, s1, s2 and s0 with another MDN-RNN, and with
+  another VAE) over ``noise_split.DESIGN_VIEWS``; prints each part's share of the
+  within-view variance with its 95% interval (views resampled).
+- ``--budgets a,b,...``: each budget's plain world models of seeds s0..s{W-1} at the same
+  views; prints its within-view variance, ICC, CPU seconds a world model, and its price
+  (variance x seconds) against ``standard``'s at G = 0, with a 95% interval (views
+  resampled, the same views for both: the ratio is paired).
+
+A budget is a preset's name or a candidate's (``CANDIDATES``). Resumable: one JSON per
+finished cell in ``fidelity-results/world-noise/<budget>/``;
+the stage files live under ``--runs-dir`` (not committed), so a killed cell resumes at its
+last stage. Seconds are the cell's CPU seconds (one thread a process: what a run costs
+whatever else loads the machine), and its wall seconds beside them.
+
+    python -P benchmarks/bench_world_noise.py --split                     # 40 world models
+    python -P benchmarks/bench_world_noise.py --budgets standard,decision --seeds 3
+    python -P benchmarks/bench_world_noise.py --split --budgets standard,decision --report-only
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import time
+from pathlib import Path
+
+import numpy as np
+from tqdm import tqdm
+
+from vpopt.experiment.files import seed_list
+from vpopt.experiment.runner import cpu_model
+from vpopt.objective import fidelity_stats as fs
+from vpopt.objective import noise_split as ns
+from vpopt.objective.budget import Budget, get_budget
+
+OUT = Path(__file__).resolve().parent / "fidelity-results" / "world-noise"
+
+
+#: the sweep's candidate world models: ``standard`` with these fields changed (its
+#: controller unchanged); a preset's name works too
+CANDIDATES: dict[str, dict] = {}
+
+
+def budget_for(label: str) -> Budget:
+    """A preset by name, or a candidate of ``CANDIDATES``."""
+    if label in CANDIDATES:
+        return get_budget("standard", **CANDIDATES[label])
+    try:
+        return get_budget(label)
+    except ValueError:
+        raise SystemExit(f"unknown budget {label!r}; allowed: presets and the candidates "
+                         f"{', '.join(CANDIDATES) or '(none)'}") from None
+
+
+def cell_path(budget_label: str, view: str, node: str) -> Path:
+    return OUT / budget_label / f"{view}_{node}.json"
+
+
+def run_cell(budget: Budget, label: str, view: tuple, node: tuple, seeds: list[int],
+             runs_dir: str) -> None:
+    from vpopt.objective import world_rungs
+    from vpopt.objective.base import RunSpec
+    from vpopt.objective.fidelity import RewardModelRung
+    from vpopt.scene.config import SceneConfig
+    from vpopt.scene.files import load_scene
+    from vpopt.scene.viewpoint import Viewpoint
+
+    scene = SceneConfig() if view[1] == "paper" else load_scene(view[1])
+    spec = RunSpec(scene=scene, budget=budget, runs_dir=runs_dir)
+    rung = RewardModelRung()
+    cpu0, wall0 = time.process_time(), time.perf_counter()
+    result = world_rungs.evaluate(spec, Viewpoint(view[2], view[3]), seeds[node[0]], budget,
+                                  rung.short, rung.name, rung.version, variant=node[1])
+    record = {"score": result.score, "status": result.status, "seed": seeds[node[0]],
+              "variant": node[1], "timings": result.timings, "cached": result.cached,
+              "cpu_seconds": time.process_time() - cpu0,
+              "wall_seconds": time.perf_counter() - wall0, "budget": budget.to_dict(),
+              "collapses": len(result.controller.get("vae_collapses", [])),
+              "compute": result.compute, "cpu": cpu_model(),
+              "when": time.strftime("%Y-%m-%d %H:%M", time.gmtime())}
+    path = cell_path(label, view[0], ns.node_label(node))
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(json.dumps(record, indent=1))
+
+
+def todo_cells(args: argparse.Namespace) -> list[tuple]:
+    cells = []
+    if args.split:
+        # the plain world models first: the variants link their rollouts (and VAE)
+        nodes = sorted(ns.NODES, key=lambda n: bool(n[1]))
+        cells += [("standard", get_budget("standard"), v, n) for n in nodes
+                  for v in ns.DESIGN_VIEWS]
+    for text in args.budgets:
+        plain = [(i, {}) for i in range(args.seeds)]
+        cells += [(text, budget_for(text), v, n) for n in plain for v in ns.DESIGN_VIEWS]
+    seen, out = set(), []
+    for label, budget, view, node in cells:
+        key = (label, view[0], ns.node_label(node))
+        if key not in seen and not cell_path(*key).exists():
+            seen.add(key)
+            out.append((label, budget, view, node))
+    return out
+
+
+def run_cells(args: argparse.Namespace) -> None:
+    from joblib import Parallel, delayed
+
+    seeds = seed_list(0, max(args.seeds, 3))
+    todo = todo_cells(args)
+    tqdm.write(f"world-noise: {len(todo)} world models to train")
+    with tqdm(total=len(todo), desc="world models", unit="wm") as bar:
+        for _ in Parallel(n_jobs=args.n_jobs, return_as="generator_unordered")(
+                delayed(run_cell)(b, label, v, n, seeds, args.runs_dir)
+                for label, b, v, n in todo):
+            bar.update(1)
+
+
+def load(label: str, nodes: list[tuple]) -> tuple[np.ndarray, list[dict]]:
+    """``(V, len(nodes))`` scores over ``DESIGN_VIEWS`` and the records; missing views out."""
+    rows, recs = [], []
+    for view in ns.DESIGN_VIEWS:
+        paths = [cell_path(label, view[0], ns.node_label(n)) for n in nodes]
+        if all(p.exists() for p in paths):
+            cells = [json.loads(p.read_text()) for p in paths]
+            rows.append([c["score"] for c in cells])
+            recs += cells
+    return np.array(rows, dtype=float).reshape(-1, len(nodes)), recs
+
+
+def split_table(rng: np.random.Generator) -> tuple[str, dict]:
+    y, recs = load("standard", list(ns.NODES))
+    if y.shape[0] < 2:
+        return "split: fewer than two views finished\n", {}
+    comp, ci = ns.split_components(y), ns.split_intervals(y, rng)
+    lines = [f"Where `standard`'s world-model noise comes from, at G = 0 (the reward-model "
+             f"start): {y.shape[0]} views x {len(ns.NODES)} world models (staggered nested "
+             f"design, `vpopt.objective.noise_split`)", "",
+             "| part | variance [95% CI] | share of the within-view variance [95% CI] |",
+             "|---|---|---|"]
+    names = {"data": "rollouts (which episodes were collected)",
+             "vae": "VAE initialisation and minibatch order",
+             "mdrnn": "MDN-RNN initialisation and order"}
+    for p in ns.PARTS:
+        v, s = ci[f"var_{p}"], ci[f"share_{p}"]
+        lines.append(f"| {names[p]} | {comp[f'var_{p}']:.2f} [{v[0]:.2f}, {v[1]:.2f}] | "
+                     f"{comp[f'share_{p}']:.2f} [{s[0]:.2f}, {s[1]:.2f}] |")
+    w = ci["var_within"]
+    lines.append(f"| all (plain world models s0, s1, s2) | {comp['var_within']:.2f} "
+                 f"[{w[0]:.2f}, {w[1]:.2f}] | 1 |")
+    lines += ["", "Per view (columns: " + ", ".join(ns.node_label(n) for n in ns.NODES) + "):",
+              ""] + [f"- {v[0]}: " + ", ".join(f"{x:.2f}" for x in row)
+                     for v, row in zip([v for v in ns.DESIGN_VIEWS
+                                        if cell_path("standard", v[0], "s0").exists()], y,
+                                       strict=False)]
+    return "\n".join(lines) + "\n" + machines(recs), {"components": comp, "intervals": ci,
+                                                      "views": int(y.shape[0])}
+
+
+def machines(recs: list[dict]) -> str:
+    cpus = sorted({r["cpu"] for r in recs})
+    when = sorted(r["when"] for r in recs)
+    return (f"\n{len(recs)} world models; {'; '.join(cpus)}; {when[0]} to {when[-1]} UTC; "
+            f"collapsed VAE attempts: {sum(r['collapses'] for r in recs)}\n") if recs else ""
+
+
+def budget_rows(labels: list[str], seeds: int, rng: np.random.Generator,
+                n_boot: int = 4000) -> tuple[str, list[dict]]:
+    nodes = [(i, {}) for i in range(seeds)]
+    data = {lab: load(lab, nodes) for lab in labels}
+    common = min(d[0].shape[0] for d in data.values())
+    if common < 2:
+        return "budgets: fewer than two views finished for every budget\n", []
+    ref = labels[0]
+    rows = []
+    for lab in labels:
+        y, recs = data[lab][0][:common], data[lab][1][:common * seeds]
+        t = float(np.median([r["cpu_seconds"] for r in recs if not r["cached"]] or [np.nan]))
+        groups = {i: list(row) for i, row in enumerate(y)}
+        rows.append({"budget": lab, "views": common, "world_models": int(y.size),
+                     **fs.noise_cost(groups, t), "spread": fs.spread(groups),
+                     "wall_seconds": float(np.median([r["wall_seconds"] for r in recs])),
+                     "collapses": int(sum(r["collapses"] for r in recs)), "y": y})
+    base = rows[0]
+    for r in rows:
+        r["price"] = r["s2_t"] / base["s2_t"]
+        draws = []
+        for _ in range(n_boot):
+            pick = rng.integers(0, common, common)
+            s2 = np.mean(np.var(r["y"][pick], axis=1, ddof=1))
+            s2_ref = np.mean(np.var(base["y"][pick], axis=1, ddof=1))
+            draws.append(s2 * r["seconds"] / (s2_ref * base["seconds"]) if s2_ref > 0
+                         else np.nan)
+        r["price_ci"] = np.nanpercentile(draws, [2.5, 97.5]).tolist()
+    lines = [f"World-model budgets at G = 0 over the same {common} views x {seeds} seeds "
+             f"(price = within-view variance x CPU seconds a world model, over `{ref}`'s)",
+             "", "| budget | s2 within view | seed sd | ICC [95% CI] | CPU s a world model | "
+             "wall s | price vs " + f"`{ref}` [95% CI] | collapsed VAE attempts |",
+             "|---|---|---|---|---|---|---|---|"]
+    for r in rows:
+        sp = r["spread"]
+        lines.append(f"| `{r['budget']}` | {r['s2']:.2f} | {np.sqrt(r['s2']):.2f} | "
+                     f"{sp['icc']:.2f} [{sp['icc_low']:.2f}, {sp['icc_high']:.2f}] | "
+                     f"{r['seconds']:.0f} | {r['wall_seconds']:.0f} | {r['price']:.2f} "
+                     f"[{r['price_ci'][0]:.2f}, {r['price_ci'][1]:.2f}] | {r['collapses']} |")
+    for r in rows:
+        r["y"] = r["y"].tolist()
+    return "\n".join(lines) + "\n" + machines(sum((data[lab][1] for lab in labels), [])), rows
+
+
+def main(argv: list[str] | None = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--split", action="store_true", help="standard's noise-split design")
+    ap.add_argument("--budgets", default="", help="comma-separated budgets to price "
+                    "(the first is the reference)")
+    ap.add_argument("--seeds", type=int, default=3, help="plain world models a view")
+    ap.add_argument("--n-jobs", type=int, default=2)
+    ap.add_argument("--runs-dir", default="runs")
+    ap.add_argument("--report-only", action="store_true")
+    args = ap.parse_args(argv)
+    args.budgets = [b for b in args.budgets.split(",") if b]
+    if not args.report_only:
+        run_cells(args)
+    rng = np.random.default_rng(0)
+    text, result = "", {}
+    if args.split:
+        part, result["split"] = split_table(rng)
+        text += part + "\n"
+    if args.budgets:
+        part, result["budgets"] = budget_rows(args.budgets, args.seeds, rng)
+        text += part
+    OUT.mkdir(parents=True, exist_ok=True)
+    (OUT / "summary.md").write_text(text)
+    (OUT / "summary.json").write_text(json.dumps(result, indent=1, default=float))
+    print(text)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
