@@ -32,12 +32,14 @@ from __future__ import annotations
 
 import contextlib
 import re
+import socket
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 from typing import Any
+from urllib.parse import urlsplit
 
 from vpopt.config import doc
-from vpopt.masking import mask_url
+from vpopt.masking import MASK, mask_url
 
 BACKENDS = ("loky", "dask")
 #: seconds the driver waits for the scheduler before it says the address is unreachable
@@ -95,12 +97,28 @@ def connect(address: str) -> Any:
         raise ValueError("compute.backend 'dask' needs dask.distributed: "
                          "pip install 'vpopt[dask]'") from None
     try:
+        _probe(address)  # a closed port fails here in milliseconds, with nothing left over
         return Client(address, timeout=CONNECT_TIMEOUT_S, set_as_default=False)
     except Exception as exc:  # OSError, TimeoutError: one readable line, address masked
         reason = (str(exc).strip().splitlines() or [type(exc).__name__])[0]
+        secret = urlsplit(address).password
+        if secret:
+            reason = reason.replace(secret, MASK)
         raise ValueError(f"compute.scheduler: cannot reach the Dask scheduler at "
                          f"{mask_url(address)} within {CONNECT_TIMEOUT_S} s "
                          f"({mask_url(reason)})") from None
+
+
+def _probe(address: str) -> None:
+    """Open and close a TCP connection to a ``tcp://`` or ``tls://`` scheduler address."""
+    parts = urlsplit(address)
+    if parts.username or parts.password:
+        raise ValueError("a Dask address takes no user name or password")
+    if parts.scheme not in ("tcp", "tls") or not parts.hostname:
+        return  # other transports are distributed's to judge
+    with socket.create_connection((parts.hostname, parts.port or 8786),
+                                  timeout=CONNECT_TIMEOUT_S):
+        pass
 
 
 @contextlib.contextmanager
