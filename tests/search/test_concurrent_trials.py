@@ -100,3 +100,40 @@ def test_failing_trials_in_flight_stop_the_study(tmp_path):
     # Two failed with their error; the one still in flight was failed and re-queued.
     assert states.count(("FAIL", True)) == 2 and ("RUNNING", False) not in states
     assert states.count(("WAITING", False)) == states.count(("FAIL", False)) == 1
+
+
+@pytest.mark.postgres
+def test_trials_in_flight_send_heartbeats_on_a_server(tmp_path, monkeypatch):
+    import uuid
+
+    import psycopg
+    from joblib.externals.loky import get_reusable_executor
+
+    url = "postgresql://postgres@127.0.0.1:5432/test"
+    try:
+        psycopg.connect(url, connect_timeout=3).close()
+    except psycopg.OperationalError as exc:
+        pytest.skip(f"PostgreSQL unreachable: {exc}".splitlines()[0])
+    name = f"vpopt-test-{uuid.uuid4().hex[:10]}"
+    # Runs of 2.5 s and a heartbeat every second: each trial beats while it waits.
+    path = write_study(tmp_path, **{**TWO_AT_ONCE, "n_trials": 4}, name=name,
+                       objective="vpopt.objective.synthetic:sleepy_wrapped_peak",
+                       storage__url=url, storage__heartbeat_interval=1,
+                       storage__grace_period=5)
+    monkeypatch.setenv("VPOPT_SYNTHETIC_SLEEP", "2.5")
+    get_reusable_executor().shutdown(wait=True)  # fresh workers see the sleep
+    storage = optuna.storages.RDBStorage(url)
+    try:
+        result = _run(path)
+        trials = optuna.load_study(study_name=name, storage=storage).get_trials()
+        with psycopg.connect(url) as conn:
+            beats = {row[0] for row in conn.execute(
+                "SELECT trial_id FROM trial_heartbeats WHERE trial_id = ANY(%s)",
+                [[t._trial_id for t in trials]])}
+        assert result.n_complete == 4
+        assert [t.state.name for t in trials] == ["COMPLETE"] * 4  # none went stale
+        assert beats == {t._trial_id for t in trials}
+    finally:
+        optuna.delete_study(study_name=name, storage=storage)
+        storage.engine.dispose()
+        get_reusable_executor().shutdown(wait=True)
