@@ -67,9 +67,23 @@ def _one(folder: Path, label: str, base: dict[str, Any], trials: int, backend: s
             "busy": busy}
 
 
+def _import_objective() -> int:
+    import vpopt.objective.pipeline  # noqa: F401 - torch, pybullet: what a run imports
+
+    return os.getpid()
+
+
 def _warm_loky(processes: int) -> None:
-    """Start the loky workers before a timing (a real study's pool lives for hours)."""
-    joblib.Parallel(n_jobs=processes)(joblib.delayed(os.getpid)() for _ in range(processes))
+    """Start the loky workers before a timing (a real study's pool lives for hours), with
+    the objective's imports: loky takes a worker's memory after its first task as the
+    baseline, and torch imported later would look like a leak and restart the worker."""
+    from joblib.externals.loky import get_reusable_executor
+
+    get_reusable_executor().shutdown(wait=True)
+    if processes > 1:  # the runner's own configuration, so the pool is reused
+        with joblib.parallel_config(backend="loky", inner_max_num_threads=1):
+            joblib.Parallel(n_jobs=processes)(joblib.delayed(_import_objective)()
+                                              for _ in range(processes))
 
 
 def measured_rows(tmp: Path, trials: int, burn: float, smoke_trials: int

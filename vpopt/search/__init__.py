@@ -8,8 +8,9 @@ Modules:
 - :mod:`~vpopt.search.sampler`: ``SphereGPSampler`` (an Optuna sampler).
 - :mod:`~vpopt.search.factory`: the sampler table ``SAMPLERS``, ``make_sampler``.
 - :mod:`~vpopt.search.study`: ``run_study(config) -> StudyResult``.
-- :mod:`~vpopt.search.trials`, :mod:`~vpopt.search.storage`, :mod:`~vpopt.search.tables`,
-  :mod:`~vpopt.search.confirm`: the parts of a study.
+- :mod:`~vpopt.search.trials`, :mod:`~vpopt.search.concurrent` (several trials at once),
+  :mod:`~vpopt.search.storage`, :mod:`~vpopt.search.tables`, :mod:`~vpopt.search.confirm`:
+  the parts of a study.
 
 Runs go through :mod:`vpopt.experiment` (the runner, seed list, run records and tables a
 study shares with the fixed grid).
