@@ -56,12 +56,15 @@ def _machine() -> str:
 def measured(args: argparse.Namespace) -> str:
     lines = [f"## Measured here ({_machine()} at the start)\n"]
     with tempfile.TemporaryDirectory() as tmp:
-        rows = measured_rows(Path(tmp), args.trials, args.burn, args.smoke_trials)
+        rows = measured_rows(Path(tmp), args.trials, args.burn, args.smoke_trials,
+                             args.sleep)
     frame = pd.DataFrame(rows)
     lines.append(f"Search stage of a {args.trials}-trial study, 1 seed a trial, "
-                 f"{args.burn:g} CPU s a run (synthetic), and of a {args.smoke_trials}-trial "
-                 "smoke study (the real objective); speedup over loky at 1 process; busy: "
-                 "each process's run seconds over the stage's wall-clock.\n")
+                 f"{args.burn:g} CPU s a run (synthetic; `sleeping`: {args.sleep:g} s of "
+                 "sleep a run instead, the loop's own overhead, which other load barely "
+                 f"touches), and of a {args.smoke_trials}-trial smoke study (the real "
+                 "objective); speedup over loky at 1 process; busy: each process's run "
+                 "seconds over the stage's wall-clock.\n")
     lines.append("| study | backend | processes | search wall s | speedup | busy per process |")
     lines.append("|---|---|---|---|---|---|")
     for study, part in frame.groupby("study", sort=False):
@@ -123,7 +126,10 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--parts", nargs="+", default=["measured", "simulated", "regret"],
                         choices=["measured", "simulated", "regret"])
     parser.add_argument("--trials", type=int, default=12, help="synthetic study trials")
-    parser.add_argument("--burn", type=float, default=2.0, help="CPU seconds a run")
+    parser.add_argument("--burn", type=float, default=2.0,
+                        help="CPU seconds a run of the synthetic study (0: skip it)")
+    parser.add_argument("--sleep", type=float, default=1.0,
+                        help="seconds a run of the sleeping study (0: skip it)")
     parser.add_argument("--smoke-trials", type=int, default=4,
                         help="trials of the smoke study (0: skip it)")
     parser.add_argument("--reps", type=int, default=8, help="regret: reps a landscape")

@@ -18,6 +18,7 @@ from vpopt.objective.synthetic import LANDSCAPES
 SYNTHETIC = {"objective": "vpopt.objective.synthetic:burning_wrapped_peak",
              "budget": {"preset": "smoke"}, "sampler": {"n_startup_trials": 4,
                                                         "n_candidates": 512}}
+SLEEPING = {**SYNTHETIC, "objective": "vpopt.objective.synthetic:sleepy_wrapped_peak"}
 SMOKE = {"objective": "vpopt.objective:evaluate", "budget": {"preset": "smoke"},
          "search": {"radius": 1.8}}
 
@@ -86,13 +87,17 @@ def _warm_loky(processes: int) -> None:
                                               for _ in range(processes))
 
 
-def measured_rows(tmp: Path, trials: int, burn: float, smoke_trials: int
-                  ) -> list[dict[str, Any]]:
-    """loky 1 and 2, Dask 1 and 2 workers, side by side, on each study."""
+def measured_rows(tmp: Path, trials: int, burn: float, smoke_trials: int,
+                  sleep: float = 0.0) -> list[dict[str, Any]]:
+    """loky 1 and 2, Dask 1 and 2 workers, side by side, on each study (``sleep`` > 0:
+    also a study whose runs sleep, which no other load on the machine slows down)."""
     import distributed
 
     os.environ["VPOPT_SYNTHETIC_BURN"] = str(burn)  # before any worker starts
-    studies = [("synthetic", SYNTHETIC, trials)]
+    os.environ["VPOPT_SYNTHETIC_SLEEP"] = str(sleep)
+    studies = [("synthetic", SYNTHETIC, trials)] if burn > 0 else []
+    if sleep > 0:
+        studies.append(("sleeping", SLEEPING, trials))
     if smoke_trials:
         studies.append(("smoke", SMOKE, smoke_trials))
     rows = []
