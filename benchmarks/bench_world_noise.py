@@ -8,7 +8,8 @@ score (within-view r = 0.84 over 12 world models, docs/fidelity.md). Two designs
 - ``--split``: ``standard``'s world models in ``noise_split``'s staggered nested design
   (five world models a view: seeds s0, s1, s2 and s0 with another MDN-RNN, and with
   another VAE) over ``noise_split.DESIGN_VIEWS``; prints each part's share of the
-  within-view variance with its 95% interval (views resampled).
+  within-view variance with its 95% interval (parametric bootstrap,
+  ``noise_split.split_intervals``).
 - ``--budgets a,b,...``: each budget's plain world models of seeds s0..s{W-1} at the same
   views; prints its within-view variance, ICC, CPU seconds a world model, and its price
   (variance x seconds) against ``standard``'s at G = 0, with a 95% interval (views

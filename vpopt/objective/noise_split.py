@@ -31,9 +31,8 @@ beside it::
 
 so ``s2_m = mean(c_m^2) / 2``, ``s2_u = (mean(c_u^2) - 1.5 s2_m) / 2``, ``s2_d = s2_W -
 s2_u - s2_m``; each part's share of the within-view variance is its estimate (clipped
-at 0) over their sum. Intervals: percentile bootstrap with the views resampled (the
-design's replicates), from an explicit ``numpy.random.Generator``; their coverage on
-simulated designs is tested.
+at 0) over their sum. Intervals (``split_intervals``): a parametric bootstrap from an
+explicit ``numpy.random.Generator``; their coverage on simulated designs is tested.
 """
 
 from __future__ import annotations
@@ -63,50 +62,58 @@ def _checked(y: Any) -> np.ndarray:
     return y
 
 
+def _components(y: np.ndarray) -> dict[str, np.ndarray]:
+    """The estimates of designs ``(..., V, 5)``, vectorised over the leading axes."""
+    var_m = np.mean((y[..., 1] - y[..., 0]) ** 2, axis=-1) / 2
+    var_u = (np.mean((y[..., 2] - (y[..., 0] + y[..., 1]) / 2) ** 2, axis=-1) - 1.5 * var_m) / 2
+    var_w = np.mean(np.var(y[..., [0, 3, 4]], axis=-1, ddof=1), axis=-1)
+    comp = {"data": var_w - var_u - var_m, "vae": var_u, "mdrnn": var_m}
+    total = sum(np.maximum(v, 0.0) for v in comp.values())
+    out = {f"var_{k}": v for k, v in comp.items()}
+    out["var_within"] = var_w
+    with np.errstate(invalid="ignore", divide="ignore"):
+        out.update({f"share_{k}": np.where(total > 0, np.maximum(v, 0.0) / total, np.nan)
+                    for k, v in comp.items()})
+    return out
+
+
 def split_components(y: Any) -> dict[str, float]:
     """``{"var_data", "var_vae", "var_mdrnn", "var_within", "share_data", ...}`` of a
     ``(V, 5)`` design (module doc); ``var_within`` is the pooled within-view variance of
     the plain world models (columns 0, 3, 4)."""
-    y = _checked(y)
-    var_m = float(np.mean((y[:, 1] - y[:, 0]) ** 2) / 2)
-    var_u = float((np.mean((y[:, 2] - (y[:, 0] + y[:, 1]) / 2) ** 2) - 1.5 * var_m) / 2)
-    var_w = float(np.mean(np.var(y[:, [0, 3, 4]], axis=1, ddof=1)))
-    comp = {"data": var_w - var_u - var_m, "vae": var_u, "mdrnn": var_m}
-    total = sum(max(v, 0.0) for v in comp.values())
-    out = {f"var_{k}": v for k, v in comp.items()}
-    out["var_within"] = var_w
-    out.update({f"share_{k}": max(v, 0.0) / total if total > 0 else float("nan")
-                for k, v in comp.items()})
-    return out
+    return {k: float(v) for k, v in _components(_checked(y)).items()}
 
 
 def split_intervals(y: Any, rng: np.random.Generator, n_boot: int = 4000,
                     level: float = 0.95) -> dict[str, list[float]]:
-    """Percentile intervals of each share (``share_<part>``) and component, the views
-    resampled with replacement ``n_boot`` times."""
+    """Percentile intervals of each share (``share_<part>``) and component (``var_<part>``,
+    ``var_within``) by a parametric bootstrap: ``n_boot`` designs of the same size drawn
+    from the module's normal model at the estimated components (clipped at 0), each
+    estimated again. Measured coverage of the nominal 95% at 8 views: 0.88 to 0.98 over
+    three splits (150 designs each; the views-resampled bootstrap gave 0.80); it assumes
+    one noise level at every view."""
     y = _checked(y)
-    keys = [f"share_{p}" for p in PARTS] + [f"var_{p}" for p in PARTS] + ["var_within"]
-    draws = {k: [] for k in keys}
-    for _ in range(n_boot):
-        comp = split_components(y[rng.integers(0, y.shape[0], y.shape[0])])
-        for k in keys:
-            draws[k].append(comp[k])
+    comp = split_components(y)
+    var = [max(comp[f"var_{p}"], 0.0) for p in PARTS]
+    draws = _components(simulate(rng, y.shape[0], *var, view_sd=0.0, n=n_boot))
     lo, hi = 100 * (1 - level) / 2, 100 * (1 + level) / 2
     return {k: [float(np.nanpercentile(v, lo)), float(np.nanpercentile(v, hi))]
             for k, v in draws.items()}
 
 
 def simulate(rng: np.random.Generator, views: int, var_data: float, var_vae: float,
-             var_mdrnn: float, view_sd: float = 2.0) -> np.ndarray:
-    """A ``(views, 5)`` design drawn from the module's model (for calibration tests)."""
-    mu = rng.normal(0, view_sd, (views, 1))
-    d = rng.normal(0, np.sqrt(var_data), (views, 3))
-    u = rng.normal(0, np.sqrt(var_vae), (views, 4))
-    m = rng.normal(0, np.sqrt(var_mdrnn), (views, 5))
+             var_mdrnn: float, view_sd: float = 2.0, n: int | None = None) -> np.ndarray:
+    """A ``(views, 5)`` design drawn from the module's model, or ``n`` of them
+    ``(n, views, 5)`` (the bootstrap's and the calibration tests')."""
+    lead = (views,) if n is None else (n, views)
+    mu = rng.normal(0, view_sd, (*lead, 1))
+    d = rng.normal(0, np.sqrt(var_data), (*lead, 3))
+    u = rng.normal(0, np.sqrt(var_vae), (*lead, 4))
+    m = rng.normal(0, np.sqrt(var_mdrnn), (*lead, 5))
     # columns: s0 (d0 u0 m0), s0-mdrnn1 (d0 u0 m1), s0-vae1 (d0 u1 m2), s1 (d1 u2 m3), s2
-    y = np.column_stack([d[:, 0] + u[:, 0] + m[:, 0], d[:, 0] + u[:, 0] + m[:, 1],
-                         d[:, 0] + u[:, 1] + m[:, 2], d[:, 1] + u[:, 2] + m[:, 3],
-                         d[:, 2] + u[:, 3] + m[:, 4]])
+    y = np.stack([d[..., 0] + u[..., 0] + m[..., 0], d[..., 0] + u[..., 0] + m[..., 1],
+                  d[..., 0] + u[..., 1] + m[..., 2], d[..., 1] + u[..., 2] + m[..., 3],
+                  d[..., 2] + u[..., 3] + m[..., 4]], axis=-1)
     return mu + y
 
 

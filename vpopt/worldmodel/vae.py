@@ -16,11 +16,21 @@ The paper's encoder emits ``log sigma^2``; ``log sigma`` is the same quantity ha
 
 Kernels (``KERNELS``): ``"reference"`` computes every layer with its own module, as every
 committed run did. ``"fast"`` computes the same function of the same parameters faster on
-a CPU: the decoder's first transposed convolution, whose input is 1x1, as one matrix
-product ``(N, 1024) @ (1024, 128 * 5 * 5)`` (torch's CPU path for a transposed convolution
-ran it at a quarter of the matrix product's speed), with the activations after it in
-``channels_last``. The sums run in another order, so the two agree to rounding, not bit
-for bit; which one trained a model is part of the run's budget.
+a CPU, where torch runs an fp32 transposed convolution through a slow generic path (the
+last layer, 3 output channels, at about 5 GFLOP/s here):
+
+- the first transposed convolution, whose input is 1x1, as one matrix product
+  ``(N, 1024) @ (1024, 128 * 5 * 5)``;
+- each transposed convolution of stride 2 and even kernel ``k = 2Q`` (the last two) as a
+  regular ``Q x Q`` convolution to ``4 C_out`` channels and a pixel shuffle ("sub-pixel
+  convolution", Shi et al. 2016): output pixel ``(2p + a, 2q + b)`` sums the input at
+  ``(p - i, q - j)`` times the kernel tap ``(a + 2i, b + 2j)``, which is a correlation of
+  the input, padded by ``Q - 1``, with the flipped taps of phase ``(a, b)``
+  (``subpixel_weight``);
+- activations in ``channels_last``, oneDNN's layout.
+
+The sums run in another order, so the two agree to rounding (about 1e-6), not bit for
+bit; which one trained a model is part of the run's budget.
 """
 
 from __future__ import annotations
@@ -29,6 +39,7 @@ from typing import Any
 
 import numpy as np
 import torch
+import torch.nn.functional as F
 from torch import nn
 
 KERNELS = ("reference", "fast")
@@ -78,7 +89,10 @@ class VAE(nn.Module):
         side = first.kernel_size[0]
         y = (h @ first.weight.flatten(1)).view(z.shape[0], first.out_channels, side, side)
         y = (y + first.bias.view(1, -1, 1, 1)).contiguous(memory_format=torch.channels_last)
-        return self.decoder[1:](y)
+        for layer in self.decoder[1:]:
+            even = isinstance(layer, nn.ConvTranspose2d) and layer.kernel_size[0] % 2 == 0
+            y = subpixel_transposed_conv(layer, y) if even else layer(y)
+        return y
 
     def forward(
         self, x: torch.Tensor, generator: torch.Generator | None = None,
@@ -93,6 +107,32 @@ class VAE(nn.Module):
         eps = torch.randn(mu.shape, generator=generator, dtype=mu.dtype, device=mu.device)
         z = mu + eps * log_sigma.exp()
         return self.decode(z, kernels), mu, log_sigma
+
+
+def subpixel_weight(layer: nn.ConvTranspose2d) -> tuple[torch.Tensor, torch.Tensor]:
+    """The ``(4 C_out, C_in, Q, Q)`` weight and ``(4 C_out,)`` bias of the regular
+    convolution that, followed by ``pixel_shuffle(2)``, is ``layer`` (stride 2, square
+    kernel ``2Q``, no padding; module doc). Built from ``layer``'s parameters, so
+    gradients reach them. Channel ``4c + 2a + b`` is output channel ``c`` at phase
+    ``(a, b)``, the order ``pixel_shuffle`` reads."""
+    w = layer.weight  # (C_in, C_out, 2Q, 2Q), tap t = a + 2q
+    c_in, c_out, k, _ = w.shape
+    q = k // 2
+    w = w.view(c_in, c_out, q, 2, q, 2).flip(2, 4)  # [.., q, a, q, b], q reversed
+    w = w.permute(1, 3, 5, 0, 2, 4).reshape(4 * c_out, c_in, q, q)
+    return w, layer.bias.repeat_interleave(4)
+
+
+def subpixel_transposed_conv(layer: nn.ConvTranspose2d, x: torch.Tensor) -> torch.Tensor:
+    """``layer(x)`` for a stride-2, even-kernel transposed convolution, as a regular
+    convolution and a pixel shuffle: ``x (N, C_in, n, n) -> (N, C_out, 2n + k - 2, ...)``."""
+    if layer.stride != (2, 2) or layer.padding != (0, 0) or layer.kernel_size[0] % 2:
+        raise ValueError(f"sub-pixel form needs stride 2, no padding, an even kernel: {layer}")
+    w, b = subpixel_weight(layer)
+    q = w.shape[-1]
+    y = F.pixel_shuffle(F.conv2d(F.pad(x, (q - 1,) * 4), w, b), 2)
+    size = 2 * (x.shape[-1] - 1) + layer.kernel_size[0]
+    return y[..., :size, :size]
 
 
 def vae_loss(

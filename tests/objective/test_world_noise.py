@@ -1,0 +1,87 @@
+"""The world-model noise split: streams, budget keys, bad input, and the statistics."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from vpopt.objective import noise_split as ns
+from vpopt.objective.base import RunSpec
+from vpopt.objective.budget import KEYED_ALWAYS, get_budget
+from vpopt.objective.pipeline import streams, variant_streams
+
+
+def _state(ss):
+    return ss.generate_state(4).tolist()
+
+
+def test_a_zero_variant_is_the_plain_run():
+    plain, same = streams(7), variant_streams(7, vae=0, mdrnn=0)
+    assert {k: _state(v) for k, v in plain.items()} == {k: _state(v) for k, v in same.items()}
+
+
+def test_a_variant_redraws_only_its_part():
+    plain, other = streams(7), variant_streams(7, vae=1)
+    changed = {k for k in plain if _state(plain[k]) != _state(other[k])}
+    assert changed == {"vae"}
+    # and never a VAE retry's stream (pipeline._attempt_seed keys retries 1, 2, ...)
+    retry = np.random.SeedSequence(plain["vae"].entropy,
+                                   spawn_key=(*plain["vae"].spawn_key, 1))
+    assert _state(retry) != _state(other["vae"])
+
+
+@pytest.mark.parametrize("bad,match", [({"data": 1}, "unknown world-model part 'data'"),
+                                       ({"vae": -1}, "non-negative integer"),
+                                       ({"mdrnn": True}, "non-negative integer")])
+def test_bad_variants_are_refused(bad, match):
+    with pytest.raises(ValueError, match=match):
+        variant_streams(3, **bad)
+
+
+def test_a_new_budget_field_keeps_every_committed_key():
+    standard = get_budget("standard")
+    assert set(standard.to_dict()) == set(KEYED_ALWAYS)
+    assert get_budget("standard", vae_kernels="fast").to_dict()["vae_kernels"] == "fast"
+
+
+@pytest.mark.parametrize("override,match", [
+    ({"vae_batch": 5000}, r"budget.vae_batch \(5000\) exceeds the 4200 training frames"),
+    ({"mdrnn_batch": 2000}, r"budget.mdrnn_batch \(2000\) exceeds the 1596 training"),
+    ({"seq_len": 60}, r"budget.seq_len \(60\) exceeds the scene's 50 frames")])
+def test_a_budget_its_data_cannot_fill_is_refused(override, match):
+    with pytest.raises(ValueError, match=match):
+        RunSpec(budget=get_budget("standard", **override))
+
+
+def test_the_split_recovers_known_components():
+    y = ns.simulate(np.random.default_rng(0), 100_000, 3.0, 4.0, 1.0)
+    comp = ns.split_components(y)
+    assert comp["var_data"] == pytest.approx(3.0, rel=0.05)
+    assert comp["var_vae"] == pytest.approx(4.0, rel=0.05)
+    assert comp["var_mdrnn"] == pytest.approx(1.0, rel=0.05)
+    assert comp["var_within"] == pytest.approx(8.0, rel=0.03)
+    assert sum(comp[f"share_{p}"] for p in ns.PARTS) == pytest.approx(1.0)
+
+
+def test_split_intervals_cover_at_eight_views():
+    rng = np.random.default_rng(5)
+    truth, n, hits = (1.0, 6.0, 0.5), 300, dict.fromkeys(ns.PARTS, 0)
+    share = dict(zip(ns.PARTS, np.array(truth) / sum(truth), strict=True))
+    for _ in range(n):
+        ci = ns.split_intervals(ns.simulate(rng, 8, *truth), rng, n_boot=1000)
+        for p in ns.PARTS:
+            hits[p] += ci[f"share_{p}"][0] <= share[p] <= ci[f"share_{p}"][1]
+    # nominal 95% (measured 0.88-0.98); 300 designs: a true 0.90 falls below 0.86 with
+    # probability about 1%
+    assert all(h / n >= 0.86 for h in hits.values()), hits
+
+
+def test_the_split_refuses_a_wrong_layout():
+    with pytest.raises(ValueError, match=r"\(views, 5\)"):
+        ns.split_components(np.zeros((8, 4)))
+    with pytest.raises(ValueError, match="finite"):
+        ns.split_components(np.full((8, 5), np.nan))
+
+
+def test_node_labels_name_the_variant():
+    assert [ns.node_label(n) for n in ns.NODES] == ["s0", "s0-mdrnn1", "s0-vae1", "s1", "s2"]
