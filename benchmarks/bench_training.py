@@ -91,7 +91,8 @@ def vae_step_rate(kernels: str, batch: int) -> float:
     """Images/s of VAE training steps (Adam, the KL-tolerant loss) on random images."""
     torch.manual_seed(0)
     fmt = torch.channels_last if kernels == "fast" else torch.contiguous_format
-    model = VAE().to(memory_format=fmt)
+    model = VAE()
+    model.encoder.to(memory_format=fmt)  # as train_vae lays the model out
     opt = torch.optim.Adam(model.parameters(), 1e-3)
     x = torch.rand(batch, 3, 64, 64).contiguous(memory_format=fmt)
 

@@ -70,3 +70,25 @@ def test_fast_training_is_reproducible_and_learns():
         assert torch.equal(p, q)
     assert h1["kernels"] == "fast" and m1.encoder[0].weight.is_contiguous()
     assert h1["epochs"][-1]["train_loss"] < h1["epochs"][0]["train_loss"]
+
+
+def test_the_batch_ramp_switches_batch_and_learning_rate():
+    rng = np.random.default_rng(1)
+    frames = rng.integers(0, 256, (3, 8, 3, 64, 64), dtype=np.uint8)
+    budget = get_budget("smoke", vae_epochs=3, vae_batch=4, vae_lr=1e-3, lr_patience=9,
+                        stop_patience=9, vae_ramp_epoch=2, vae_ramp_batch=16,
+                        vae_ramp_lr=4e-3)
+    _, hist = train_vae(frames[:2], frames[2:], budget, seed=0, check_collapse=False,
+                        eval_batch=8)
+    # the ramp multiplies the lr before epoch 2 starts (fit's before_epoch), so it is recorded
+    assert [e["lr"] for e in hist["epochs"]] == pytest.approx([1e-3, 4e-3, 4e-3])
+    assert hist["ramp"] == {"epoch": 2, "batch": 16, "lr_factor": pytest.approx(4.0)}
+
+
+@pytest.mark.parametrize("override,match", [
+    ({"vae_ramp_epoch": 5}, "a ramp after the last epoch never starts"),
+    ({"vae_ramp_epoch": 1, "vae_ramp_batch": 0}, "vae_ramp_batch must be a positive"),
+    ({"vae_ramp_lr": -1.0}, "vae_ramp_lr must be > 0")])
+def test_a_ramp_that_makes_no_sense_is_refused(override, match):
+    with pytest.raises(ValueError, match=match):
+        get_budget("standard", **override)

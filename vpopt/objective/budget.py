@@ -124,6 +124,15 @@ class Budget:
         "here, benchmarks/bench_training.py; equal to rounding, not bit for bit)",
         default="reference",
     )
+    vae_ramp_epoch: int = doc(
+        "from this VAE epoch on (1-based), minibatches of vae_ramp_batch at vae_ramp_lr; 0: "
+        "no ramp. Small batches first: the VAE leaves the mean image after a number of "
+        "steps, not images; large ones later train faster per second",
+        default=0,
+    )
+    vae_ramp_batch: int = doc("the VAE minibatch after the ramp", default=128)
+    vae_ramp_lr: float = doc("the VAE learning rate after the ramp (plateau halvings "
+                             "before it carry over)", default=3e-3)
 
     def __post_init__(self) -> None:
         for key in ("rollouts", "vae_epochs", "mdrnn_epochs", "generations", "popsize",
@@ -173,6 +182,16 @@ class Budget:
         if self.train_precision not in ("fp32", "bf16"):
             raise ValueError(f"budget.train_precision must be fp32 or bf16, "
                              f"got {self.train_precision!r}")
+        if isinstance(self.vae_ramp_epoch, bool) or not isinstance(self.vae_ramp_epoch, int) \
+                or not 0 <= self.vae_ramp_epoch <= self.vae_epochs:
+            raise ValueError(f"budget.vae_ramp_epoch must be 0 (no ramp) or an epoch from 1 to "
+                             f"budget.vae_epochs = {self.vae_epochs}, got "
+                             f"{self.vae_ramp_epoch!r}: a ramp after the last epoch never starts")
+        if not isinstance(self.vae_ramp_batch, int) or self.vae_ramp_batch < 1:
+            raise ValueError(f"budget.vae_ramp_batch must be a positive integer, "
+                             f"got {self.vae_ramp_batch!r}")
+        if not self.vae_ramp_lr > 0:
+            raise ValueError(f"budget.vae_ramp_lr must be > 0, got {self.vae_ramp_lr!r}")
         if self.vae_kernels not in VAE_KERNELS:
             raise ValueError(f"budget.vae_kernels must be one of {', '.join(VAE_KERNELS)}, "
                              f"got {self.vae_kernels!r}")
@@ -202,8 +221,10 @@ class Budget:
                              f"{episode_frames} frames an episode")
         train = self.min_train_rollouts(n_targets)
         frames, windows = train * episode_frames, train * (episode_frames - self.seq_len + 1)
-        if self.vae_batch > frames:
-            raise ValueError(f"budget.vae_batch ({self.vae_batch}) exceeds the {frames} "
+        ramp = self.vae_ramp_batch if self.vae_ramp_epoch else 0
+        if max(self.vae_batch, ramp) > frames:
+            key = "vae_batch" if self.vae_batch > frames else "vae_ramp_batch"
+            raise ValueError(f"budget.{key} ({getattr(self, key)}) exceeds the {frames} "
                              f"training frames of budget.rollouts = {self.rollouts} after "
                              f"the held-out split; allowed: 1 to {frames}")
         if self.mdrnn_batch > windows:

@@ -38,6 +38,9 @@ class TrainingBudget(Protocol):
     vae_epochs: int
     vae_batch: int
     vae_kl_tolerance: float
+    vae_ramp_epoch: int
+    vae_ramp_batch: int
+    vae_ramp_lr: float
     mdrnn_lr: float
     mdrnn_epochs: int
     mdrnn_batch: int
@@ -99,9 +102,12 @@ def fit(
     name: str, model: nn.Module, train_epoch: Callable[[torch.optim.Optimizer], dict[str, float]],
     evaluate: Callable[[], dict[str, float]], schedule: Schedule,
     progress: Progress | None = None,
+    before_epoch: Callable[[int, torch.optim.Optimizer], None] | None = None,
 ) -> dict[str, Any]:
     """Run the schedule. ``train_epoch(optimizer)`` makes one pass and returns mean train
     metrics (key ``"loss"`` required); ``evaluate()`` returns held-out metrics (same keys).
+    ``before_epoch(epoch, optimizer)``, if given, runs first in each epoch (1-based), before
+    the epoch's learning rate is recorded (a schedule of the caller's, e.g. a batch ramp).
 
     Returns the history ``{"epochs": [per-epoch dict], "best_epoch", "best_heldout_loss",
     "stop_reason", "seconds"}``; each epoch dict holds ``epoch``, ``lr`` (used that epoch),
@@ -115,6 +121,8 @@ def fit(
     epochs: list[dict[str, Any]] = []
     stop_reason, start = "max_epochs", time.perf_counter()
     for epoch in range(1, schedule.max_epochs + 1):
+        if before_epoch is not None:
+            before_epoch(epoch, optimizer)
         t0, lr = time.perf_counter(), float(optimizer.param_groups[0]["lr"])
         model.train()
         train = train_epoch(optimizer)

@@ -136,7 +136,8 @@ def check_vae_collapse(model: VAE, frames: Any, lr: float | None = None,
 
 
 def _memory_format(precision: str, kernels: str) -> torch.memory_format:
-    """``channels_last`` for bf16 and for the fast kernels (oneDNN's layout on a CPU)."""
+    """The images' layout: ``channels_last`` for bf16 and for the fast kernels (oneDNN's
+    layout on a CPU)."""
     fast = precision == "bf16" or kernels == "fast"
     return torch.channels_last if fast else torch.contiguous_format
 
@@ -169,6 +170,25 @@ def _vae_epoch(model: VAE, frames: np.ndarray, batch: int, gen: torch.Generator,
     return meter.means()
 
 
+def ramped_batch(budget: TrainingBudget, epoch: int, optimizer: torch.optim.Optimizer) -> int:
+    """The minibatch of (1-based) ``epoch`` under the budget's batch ramp: ``vae_batch``
+    before ``vae_ramp_epoch``, ``vae_ramp_batch`` from it on (0: never). At the ramp the
+    learning rate is multiplied by ``vae_ramp_lr / vae_lr``, so a plateau halving before
+    it carries over.
+
+    Why a ramp: the VAE first sits at the mean image and leaves it after a number of
+    *steps*, not images (measured, one view's 100 rollouts: batch 16 left it within two
+    epochs, batch 64 at lr 2e-3 only in the eighth), while a large batch trains faster
+    per image afterwards (``benchmarks/bench_training.py``)."""
+    ramp = getattr(budget, "vae_ramp_epoch", 0)
+    if not ramp or epoch < ramp:
+        return budget.vae_batch
+    if epoch == ramp:
+        for group in optimizer.param_groups:
+            group["lr"] *= budget.vae_ramp_lr / budget.vae_lr
+    return budget.vae_ramp_batch
+
+
 def train_vae(frames_train: Any, frames_heldout: Any, budget: TrainingBudget, seed: int,
               progress: Progress | None = None, *, latent_dim: int = 32,
               check_collapse: bool = True, eval_batch: int = 256,
@@ -188,14 +208,19 @@ def train_vae(frames_train: Any, frames_heldout: Any, budget: TrainingBudget, se
     expected to trip it: pass ``check_collapse=False`` there (the stats are still recorded).
     """
     train, held = flat_frames(frames_train), flat_frames(frames_heldout)
-    if budget.vae_batch > train.shape[0]:
-        raise ValueError(f"budget.vae_batch ({budget.vae_batch}) exceeds the "
-                         f"{train.shape[0]} training frames")
+    for key in ("vae_batch", "vae_ramp_batch") if getattr(budget, "vae_ramp_epoch", 0) \
+            else ("vae_batch",):
+        if getattr(budget, key) > train.shape[0]:
+            raise ValueError(f"budget.{key} ({getattr(budget, key)}) exceeds the "
+                             f"{train.shape[0]} training frames")
     schedule = Schedule(budget.vae_lr, budget.vae_epochs, budget.vae_batch,
                         budget.lr_patience, budget.stop_patience)
     with seeded_init(seed):
         model = VAE(latent_dim=latent_dim, channels=train.shape[1])
-    model = model.to(memory_format=_memory_format(precision, kernels))
+    if precision == "bf16":
+        model = model.to(memory_format=torch.channels_last)
+    elif kernels == "fast":  # the decoder's fast forms build their weights each step
+        model.encoder.to(memory_format=torch.channels_last)
     train_gen = generator(seed, 1)
     # the same (KL-tolerant) objective is trained and early-stopped on
     tol = budget.vae_kl_tolerance
@@ -204,12 +229,20 @@ def train_vae(frames_train: Any, frames_heldout: Any, budget: TrainingBudget, se
         return _vae_epoch(model, held, eval_batch, generator(seed, 2), None, tol, precision,
                           kernels)
 
-    history = fit("VAE", model,
-                  lambda opt: _vae_epoch(model, train, schedule.batch, train_gen, opt, tol,
-                                         precision, kernels),
-                  evaluate, schedule, progress)
+    batch = [schedule.batch]
+
+    def before_epoch(epoch: int, opt: torch.optim.Optimizer) -> None:
+        batch[0] = ramped_batch(budget, epoch, opt)
+
+    def train_epoch(opt: torch.optim.Optimizer) -> dict[str, float]:
+        return _vae_epoch(model, train, batch[0], train_gen, opt, tol, precision, kernels)
+
+    history = fit("VAE", model, train_epoch, evaluate, schedule, progress, before_epoch)
     history.update(n_train=int(train.shape[0]), n_heldout=int(held.shape[0]),
                    precision=precision, kernels=kernels)
+    if getattr(budget, "vae_ramp_epoch", 0):
+        history["ramp"] = {"epoch": budget.vae_ramp_epoch, "batch": budget.vae_ramp_batch,
+                           "lr_factor": budget.vae_ramp_lr / budget.vae_lr}
     model = model.to(memory_format=torch.contiguous_format)
     if not check_collapse:
         history["collapse"] = vae_collapse_stats(model, held, seed=seed)

@@ -27,7 +27,9 @@ last layer, 3 output channels, at about 5 GFLOP/s here):
   ``(p - i, q - j)`` times the kernel tap ``(a + 2i, b + 2j)``, which is a correlation of
   the input, padded by ``Q - 1``, with the flipped taps of phase ``(a, b)``
   (``subpixel_weight``);
-- activations in ``channels_last``, oneDNN's layout.
+- the encoder's weights and activations, and the sub-pixel convolutions', in
+  ``channels_last``, oneDNN's layout (the odd-kernel second layer ran faster
+  contiguous).
 
 The sums run in another order, so the two agree to rounding (about 1e-6), not bit for
 bit; which one trained a model is part of the run's budget.
@@ -87,11 +89,15 @@ class VAE(nn.Module):
             raise ValueError(f"unknown VAE kernels {kernels!r}; allowed: {', '.join(KERNELS)}")
         first = self.decoder[0]  # ConvTranspose2d(1024, 128, 5) of a 1x1 input: a matmul
         side = first.kernel_size[0]
-        y = (h @ first.weight.flatten(1)).view(z.shape[0], first.out_channels, side, side)
-        y = (y + first.bias.view(1, -1, 1, 1)).contiguous(memory_format=torch.channels_last)
+        y = (h @ first.weight.reshape(first.in_channels, -1)).view(
+            z.shape[0], first.out_channels, side, side) + first.bias.view(1, -1, 1, 1)
         for layer in self.decoder[1:]:
-            even = isinstance(layer, nn.ConvTranspose2d) and layer.kernel_size[0] % 2 == 0
-            y = subpixel_transposed_conv(layer, y) if even else layer(y)
+            if not isinstance(layer, nn.ConvTranspose2d):
+                y = layer(y)
+            elif layer.kernel_size[0] % 2 == 0:
+                y = subpixel_transposed_conv(layer, y.contiguous(memory_format=torch.channels_last))
+            else:  # an odd kernel (the second layer, 5x5 input): torch's own, contiguous
+                y = layer(y.contiguous())
         return y
 
     def forward(
@@ -130,7 +136,7 @@ def subpixel_transposed_conv(layer: nn.ConvTranspose2d, x: torch.Tensor) -> torc
         raise ValueError(f"sub-pixel form needs stride 2, no padding, an even kernel: {layer}")
     w, b = subpixel_weight(layer)
     q = w.shape[-1]
-    y = F.pixel_shuffle(F.conv2d(F.pad(x, (q - 1,) * 4), w, b), 2)
+    y = F.pixel_shuffle(F.conv2d(x, w, b, padding=q - 1), 2)
     size = 2 * (x.shape[-1] - 1) + layer.kernel_size[0]
     return y[..., :size, :size]
 
