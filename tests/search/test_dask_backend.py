@@ -181,3 +181,31 @@ def test_a_real_smoke_grid_on_dask_equals_the_loky_grid(tmp_path, cluster):
                                                                    tmp_path / "dask")
     assert _table(loky.runs_csv).equals(_table(dask.runs_csv))
     assert loky.curves_csv.read_bytes() == dask.curves_csv.read_bytes()
+
+
+def test_a_killed_driver_resumes_on_dask(tmp_path, cluster):
+    """SIGKILL the ``vpopt study`` process with trials in flight on the cluster; a rerun
+    fails and re-queues them, and ends with every trial COMPLETE, no run counted twice."""
+    from search_helpers import popen_cli
+
+    path = write_study(tmp_path, objective="vpopt.objective.synthetic:sleepy_wrapped_peak",
+                       **{**STUDY, "seeds_per_trial": 1, "confirm__n_candidates": 0})
+    log = tmp_path / "runs" / "synthetic" / "calls.log"
+    proc = popen_cli(str(path), "--scheduler", cluster.scheduler_address, cwd=tmp_path)
+    deadline = time.monotonic() + 90
+    while time.monotonic() < deadline and proc.poll() is None:
+        if log.exists() and len(log.read_text().splitlines()) >= 2:
+            break
+        time.sleep(0.02)
+    assert proc.poll() is None, proc.communicate()
+    proc.kill()
+    proc.wait(timeout=10)
+    states = [s for _, s, _, _, _ in snapshot(sqlite_url(tmp_path), "synthetic")]
+    assert "RUNNING" in states  # trials were in flight when the driver died
+    rerun = run_cli(str(path), "--scheduler", cluster.scheduler_address, cwd=tmp_path)
+    assert rerun.returncode == 0, rerun.stderr
+    trials = snapshot(sqlite_url(tmp_path), "synthetic")
+    assert [s for _, s, _, _, _ in trials].count("COMPLETE") == 6
+    assert "RUNNING" not in [s for _, s, _, _, _ in trials]
+    runs = pd.read_csv(tmp_path / "reports" / "synthetic" / "runs.csv")
+    assert len(runs) == 6 and not runs.duplicated(["theta", "phi", "seed"]).any()
