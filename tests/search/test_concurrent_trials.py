@@ -2,10 +2,14 @@
 
 from __future__ import annotations
 
+import os
+import signal
+import time
+
 import optuna
 import pandas as pd
 import pytest
-from search_helpers import calls, snapshot, sqlite_url, write_study
+from search_helpers import calls, popen_cli, snapshot, sqlite_url, write_study
 
 from vpopt.search import concurrent
 from vpopt.search.config import load_study
@@ -137,3 +141,38 @@ def test_trials_in_flight_send_heartbeats_on_a_server(tmp_path, monkeypatch):
         optuna.delete_study(study_name=name, storage=storage)
         storage.engine.dispose()
         get_reusable_executor().shutdown(wait=True)
+
+
+@pytest.mark.parametrize(("signum", "status"), [(signal.SIGINT, 130), (signal.SIGTERM, 143)])
+def test_a_signal_with_two_trials_in_flight_stops_their_workers(tmp_path, signum, status):
+    """Two trials' runs in loky workers, each sleeping far longer than the test waits:
+    exiting means the workers were stopped, not waited for; both trials re-queued."""
+    path = write_study(tmp_path, **{**TWO_AT_ONCE, "n_trials": 2},
+                       objective="vpopt.objective.synthetic:sleepy_wrapped_peak")
+    started = tmp_path / "runs" / "synthetic" / "started.log"
+    proc = popen_cli(str(path), cwd=tmp_path, VPOPT_SYNTHETIC_SLEEP="300")
+    deadline = time.monotonic() + 60
+    while time.monotonic() < deadline and (not started.exists()
+                                           or len(started.read_text().splitlines()) < 2):
+        time.sleep(0.05)
+    lines = started.read_text().splitlines() if started.exists() else []
+    assert len(lines) == 2, proc.communicate(timeout=5)
+    workers = {int(line.split()[-1]) for line in lines}
+    proc.send_signal(signum)
+    _, stderr = proc.communicate(timeout=30)
+    assert proc.returncode == status, stderr
+    deadline = time.monotonic() + 10
+    while time.monotonic() < deadline and any(_alive(pid) for pid in workers):
+        time.sleep(0.05)
+    assert not any(_alive(pid) for pid in workers)  # no orphan left computing
+    states = sorted(s for _, s, _, _, _ in snapshot(sqlite_url(tmp_path), "synthetic"))
+    assert states == ["FAIL", "FAIL", "WAITING", "WAITING"]
+    assert calls(tmp_path) == []
+
+
+def _alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    return True

@@ -28,6 +28,7 @@ On a server storage this loop sends each running trial's heartbeat itself.
 from __future__ import annotations
 
 import os
+import warnings
 from collections import deque
 from concurrent.futures import Future, ThreadPoolExecutor, wait
 from dataclasses import dataclass
@@ -56,6 +57,19 @@ def processes(n_jobs: int) -> int:
 def trials_at_once(n_jobs: int, seeds_per_trial: int) -> int:
     """How many trials one process runs at once: ``max(1, n_jobs // seeds_per_trial)``."""
     return max(1, processes(n_jobs) // seeds_per_trial)
+
+
+def _stop_local_workers() -> None:
+    """Kill the loky workers of the runs in flight (a Dask cluster's runs end with the
+    driver's client); what they had finished is in the run cache."""
+    if compute.active() is None:
+        from joblib.externals.loky import reusable_executor
+
+        # The pool itself: get_reusable_executor() with other arguments than the runner's
+        # would first wait for the running jobs (what joblib's own abort does, by hand).
+        executor = getattr(reusable_executor, "_executor", None)
+        if executor is not None:
+            executor.shutdown(wait=False, kill_workers=True)
 
 
 @dataclass
@@ -97,12 +111,15 @@ class ConcurrentTrials:
             except BaseException:
                 self._abandon()
                 threads.shutdown(wait=False, cancel_futures=True)
+                _stop_local_workers()  # so the threads waiting on them end at once
                 raise
 
     def _start(self, threads: ThreadPoolExecutor) -> None:
         from vpopt.search.trials import suggest_viewpoint
 
-        trial = self.study.ask()
+        with warnings.catch_warnings():  # this loop sends the heartbeats (_retire)
+            warnings.filterwarnings("ignore", message="Heartbeat of storage is supposed")
+            trial = self.study.ask()
         trial.set_user_attr("worker", worker_info())
         if self.loop._is_surplus(trial):
             trial.set_user_attr("vpopt_surplus", True)
