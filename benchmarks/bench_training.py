@@ -13,12 +13,13 @@ Prints, in this order:
    kernels' padding taps are not counted.
 3. **MDN-RNN training throughput** (32-step sequences/s) at batches 16 to 128.
 4. **Held-out loss per image seen**: the VAE trained on one view's real rollouts at
-   ``standard``'s settings and at ``--batch``/``--lr`` with the fast kernels, the same
-   images an epoch; the held-out loss after each epoch (the same KL-tolerant loss, fp32).
+   ``standard``'s settings and at ``decision``'s (both to ``decision``'s 8 epochs, the
+   same images an epoch): the held-out loss after each epoch (the same KL-tolerant loss,
+   fp32) and the CPU seconds so far.
 5. With ``--precision``: bf16 against fp32 training and encoding (the earlier benchmark).
 
-    python -P benchmarks/bench_training.py                       # ~6 min idle
-    python -P benchmarks/bench_training.py --batch 128 --lr 3e-3 --epochs 4
+    python -P benchmarks/bench_training.py                       # ~8 min idle
+    python -P benchmarks/bench_training.py --no-loss             # the throughput, ~2 min
 """
 
 from __future__ import annotations
@@ -93,7 +94,7 @@ def vae_step_rate(kernels: str, batch: int) -> float:
     fmt = torch.channels_last if kernels == "fast" else torch.contiguous_format
     model = VAE()
     model.encoder.to(memory_format=fmt)  # as train_vae lays the model out
-    opt = torch.optim.Adam(model.parameters(), 1e-3)
+    opt = torch.optim.Adam(model.parameters(), 1e-3, fused=kernels == "fast")  # as train_vae
     x = torch.rand(batch, 3, 64, 64).contiguous(memory_format=fmt)
 
     def step() -> None:
@@ -152,26 +153,34 @@ def heldout_fp32(model, held, seed, tol) -> float:
 
 
 def loss_per_image(data: dict, tr: np.ndarray, ho: np.ndarray, args: argparse.Namespace
-                   ) -> dict[str, VAE]:
-    settings = {"standard (reference, batch 16)": get_budget("standard", vae_epochs=args.epochs),
-                f"fast, batch {args.batch}, lr {args.lr:g}": get_budget(
-                    "standard", vae_epochs=args.epochs, vae_batch=args.batch, vae_lr=args.lr,
-                    vae_kernels="fast")}
+                   ) -> None:
+    """``standard``'s VAE and ``decision``'s, both run to ``decision``'s epochs on the same
+    frames: the held-out loss after each epoch (the same images an epoch) and the CPU
+    seconds so far."""
+    epochs = get_budget("decision").vae_epochs
+    settings = {"standard (reference kernels, batch 16)": get_budget(
+        "standard", vae_epochs=epochs, lr_patience=9, stop_patience=9),
+        "decision (fast kernels, batch 16 then 128)": get_budget(
+            "decision", lr_patience=9, stop_patience=9)}
     frames = data["frames"]
     n = flat_frames(frames[tr]).shape[0]
     print(f"\nHeld-out loss per image seen: {n} training frames an epoch, "
-          f"{flat_frames(frames[ho]).shape[0]} held out, seed {args.seed}")
-    print("| settings | " + " | ".join(f"after {e * n:,} images" for e in range(
-        1, args.epochs + 1)) + " | s/epoch |\n|---|" + "---|" * (args.epochs + 1))
-    models = {}
+          f"{flat_frames(frames[ho]).shape[0]} held out, seed {args.seed} (no early stop; "
+          f"standard stops at its epoch {get_budget('standard').vae_epochs}); each cell: "
+          "held-out loss / CPU seconds so far")
+    print("| settings | " + " | ".join(f"epoch {e}" for e in range(1, epochs + 1))
+          + " |\n|---|" + "---|" * epochs)
     for label, budget in settings.items():
-        model, hist = train_vae(frames[tr], frames[ho], budget, args.seed, check_collapse=False,
-                                kernels=budget.vae_kernels)
-        losses = [e["heldout_loss"] for e in hist["epochs"]]
-        seconds = np.mean([e["seconds"] for e in hist["epochs"]])
-        print(f"| {label} | " + " | ".join(f"{x:.1f}" for x in losses) + f" | {seconds:.1f} |")
-        models[label] = model
-    return models
+        start = time.process_time()
+        seconds: list[float] = []
+
+        def tick(epoch, total, metrics, seconds=seconds, start=start):
+            seconds.append(time.process_time() - start)
+        _, hist = train_vae(frames[tr], frames[ho], budget, args.seed, tick,
+                            check_collapse=False, kernels=budget.vae_kernels)
+        cells = [f"{e['heldout_loss']:.1f} / {t:.0f}" for e, t in zip(hist["epochs"], seconds,
+                                                                        strict=True)]
+        print(f"| {label} | " + " | ".join(cells) + " |")
 
 
 def bench_encoder(vae, frames: np.ndarray, repeats: int = 5) -> list[tuple[str, float, float]]:
@@ -211,18 +220,19 @@ def precision_tables(data: dict, tr: np.ndarray, ho: np.ndarray, seed: int) -> N
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--rollouts", type=int, default=100)
-    ap.add_argument("--epochs", type=int, default=4)
-    ap.add_argument("--batch", type=int, default=128, help="the fast settings' VAE batch")
-    ap.add_argument("--lr", type=float, default=3e-3, help="the fast settings' VAE lr")
     ap.add_argument("--batches", default="16,64,128,256", help="fast kernels' batches timed")
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--precision", action="store_true", help="also bf16 against fp32")
     ap.add_argument("--no-loss", action="store_true", help="throughput tables only")
+    ap.add_argument("--loss-only", action="store_true",
+                    help="the held-out loss table only (its seconds are CPU seconds, so it "
+                         "may share the machine; the throughput tables need idle cores)")
     args = ap.parse_args()
     torch.set_num_threads(1)
     print(f"{cpu_model()}; torch {torch.__version__}, capability "
           f"{torch.backends.cpu.get_cpu_capability()}, one thread; CPU bf16: {cpu_has_bf16()}\n")
-    throughput_tables([int(b) for b in args.batches.split(",")])
+    if not args.loss_only:
+        throughput_tables([int(b) for b in args.batches.split(",")])
     if args.no_loss and not args.precision:
         return
     data = collect(Viewpoint(90, 30), SceneConfig(), args.rollouts,

@@ -95,13 +95,16 @@ def run_cell(budget: Budget, label: str, view: tuple, node: tuple, seeds: list[i
 def todo_cells(args: argparse.Namespace) -> list[tuple]:
     cells = []
     if args.split:
-        # the plain world models first: the variants link their rollouts (and VAE)
-        nodes = sorted(ns.NODES, key=lambda n: bool(n[1]))
-        cells += [("standard", get_budget("standard"), v, n) for n in nodes
+        cells += [("standard", get_budget("standard"), v, n) for n in ns.NODES
                   for v in ns.DESIGN_VIEWS]
     for text in args.budgets:
         plain = [(i, {}) for i in range(args.seeds)]
         cells += [(text, budget_for(text), v, n) for n in plain for v in ns.DESIGN_VIEWS]
+    # seed by seed across the budgets, the split's variants last: a session that stops
+    # early leaves every budget with the same views and seeds, and the variants link the
+    # plain world models' rollouts (and VAE)
+    order = {label: i for i, label in enumerate(dict.fromkeys(c[0] for c in cells))}
+    cells.sort(key=lambda c: (bool(c[3][1]), c[3][0], order[c[0]]))
     seen, out = set(), []
     for label, budget, view, node in cells:
         key = (label, view[0], ns.node_label(node))

@@ -38,7 +38,7 @@ def test_overridden_budget_is_renamed_and_checked():
         get_budget("quick", popsize="many")
     with pytest.raises(ValueError, match="budget.generations must be a positive integer"):
         get_budget("quick", generations=0)
-    allowed = "paper, quick, standard, smoke"
+    allowed = "paper, quick, standard, decision, smoke"
     with pytest.raises(ValueError, match=f"unknown budget 'huge'; allowed: {allowed}"):
         get_budget("huge")
 

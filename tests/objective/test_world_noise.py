@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from dataclasses import asdict
+
 import numpy as np
 import pytest
 
@@ -85,3 +87,11 @@ def test_the_split_refuses_a_wrong_layout():
 
 def test_node_labels_name_the_variant():
     assert [ns.node_label(n) for n in ns.NODES] == ["s0", "s0-mdrnn1", "s0-vae1", "s1", "s2"]
+
+
+def test_the_decision_budget_is_standard_with_another_vae():
+    standard, decision = asdict(get_budget("standard")), asdict(get_budget("decision"))
+    differ = {k for k, v in decision.items() if standard[k] != v}
+    assert differ == {"name", "vae_epochs", "vae_kernels", "vae_ramp_epoch"}
+    assert (decision["vae_ramp_batch"], decision["vae_ramp_lr"]) == (128, 3e-3)
+    RunSpec(budget=decision)  # its batches fit its data

@@ -33,7 +33,8 @@ class Budget:
     """Every knob of one run that costs time. Field docs are the CLI/study-file help."""
 
     name: str = doc(
-        "preset this budget came from (paper, quick, standard, smoke; '+custom' if changed)")
+        "preset this budget came from (paper, quick, standard, decision, smoke; '+custom' "
+        "if changed)")
     rollouts: int = doc("random-policy rollouts collected for VAE/MDN-RNN data (50 frames each)")
     heldout_fraction: float = doc("fraction of rollouts held out for early stopping", default=0.15)
     vae_epochs: int = doc("maximum VAE epochs (paper Table II: 200)", default=200)
@@ -119,9 +120,10 @@ class Budget:
     )
     vae_kernels: str = doc(
         "how VAE training computes: reference (every committed run before the decision "
-        "budget) or fast (the same model and parameters: the decoder's first layer as one "
-        "matrix product and channels_last activations, 2-3x the images/s at batch 128 "
-        "here, benchmarks/bench_training.py; equal to rounding, not bit for bit)",
+        "budget) or fast (the same model and parameters: the decoder's transposed "
+        "convolutions as a matrix product and sub-pixel convolutions, channels_last, "
+        "fused Adam; about 2x the images/s at batch 128 here, benchmarks/"
+        "bench_training.py; equal to rounding, not bit for bit)",
         default="reference",
     )
     vae_ramp_epoch: int = doc(
@@ -273,6 +275,17 @@ PRESETS: dict[str, Budget] = {
     "standard": Budget(name="standard", rollouts=100, vae_epochs=4, vae_batch=16,
                        mdrnn_epochs=5, lr_patience=2, stop_patience=4, generations=60,
                        popsize=8, checkpoint_every=10, controller_init="reward_model"),
+    # Built for decisions (issue 31): standard's rollouts, MDN-RNN and controller, and a
+    # VAE that sees twice the images in standard's VAE seconds: the fast kernels, batch 16
+    # for two epochs (until it leaves the mean image, which takes steps, not images), then
+    # batch 128 at lr 3e-3 for six more. On one view's rollouts it ended at held-out loss
+    # 71 against standard's 81 (benchmarks/bench_training.py); whether it is less noisy
+    # is what benchmarks/bench_world_noise.py measures (docs/fidelity.md).
+    "decision": Budget(name="decision", rollouts=100, vae_epochs=8, vae_batch=16,
+                       mdrnn_epochs=5, lr_patience=2, stop_patience=4, generations=60,
+                       popsize=8, checkpoint_every=10, controller_init="reward_model",
+                       vae_kernels="fast", vae_ramp_epoch=3, vae_ramp_batch=128,
+                       vae_ramp_lr=3e-3),
     "smoke": Budget(name="smoke", rollouts=8, vae_epochs=1, mdrnn_epochs=1, vae_batch=32,
                     mdrnn_batch=4, generations=6, popsize=4, eval_every=2,
                     checkpoint_every=2, check_collapse=False),

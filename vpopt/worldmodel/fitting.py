@@ -63,6 +63,10 @@ class Schedule:
     batch: int
     lr_patience: int
     stop_patience: int
+    #: torch's fused Adam (one kernel for the whole update): a third of a batch-16 VAE
+    #: step went to the multi-tensor update here; it rounds differently, so only the
+    #: fast kernels use it
+    fused_adam: bool = False
 
     def __post_init__(self) -> None:
         for key in ("max_epochs", "batch", "lr_patience", "stop_patience"):
@@ -114,7 +118,8 @@ def fit(
     ``train_<key>``, ``heldout_<key>``, ``improved`` and ``seconds``. The model is left
     with the best epoch's weights.
     """
-    optimizer = torch.optim.Adam(model.parameters(), lr=schedule.lr)
+    optimizer = (torch.optim.Adam(model.parameters(), lr=schedule.lr, fused=True)
+                 if schedule.fused_adam else torch.optim.Adam(model.parameters(), lr=schedule.lr))
     scheduler = torch.optim.lr_scheduler.ReduceLROnPlateau(
         optimizer, mode="min", factor=0.5, patience=schedule.lr_patience - 1, threshold=0.0)
     best, best_epoch, best_state, bad = math.inf, 0, None, 0

@@ -214,7 +214,8 @@ def train_vae(frames_train: Any, frames_heldout: Any, budget: TrainingBudget, se
             raise ValueError(f"budget.{key} ({getattr(budget, key)}) exceeds the "
                              f"{train.shape[0]} training frames")
     schedule = Schedule(budget.vae_lr, budget.vae_epochs, budget.vae_batch,
-                        budget.lr_patience, budget.stop_patience)
+                        budget.lr_patience, budget.stop_patience,
+                        fused_adam=kernels == "fast")
     with seeded_init(seed):
         model = VAE(latent_dim=latent_dim, channels=train.shape[1])
     if precision == "bf16":

@@ -29,7 +29,8 @@ last layer, 3 output channels, at about 5 GFLOP/s here):
   (``subpixel_weight``);
 - the encoder's weights and activations, and the sub-pixel convolutions', in
   ``channels_last``, oneDNN's layout (the odd-kernel second layer ran faster
-  contiguous).
+  contiguous);
+- in training (``train_vae``), torch's fused Adam update.
 
 The sums run in another order, so the two agree to rounding (about 1e-6), not bit for
 bit; which one trained a model is part of the run's budget.
