@@ -94,4 +94,4 @@ def test_the_decision_budget_is_standard_with_another_vae():
     differ = {k for k, v in decision.items() if standard[k] != v}
     assert differ == {"name", "vae_epochs", "vae_kernels", "vae_ramp_epoch"}
     assert (decision["vae_ramp_batch"], decision["vae_ramp_lr"]) == (128, 3e-3)
-    RunSpec(budget=decision)  # its batches fit its data
+    RunSpec(budget=get_budget("decision"))  # its batches fit its data
