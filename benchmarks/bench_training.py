@@ -162,6 +162,11 @@ def loss_per_image(data: dict, tr: np.ndarray, ho: np.ndarray, args: argparse.Na
         "standard", vae_epochs=epochs, lr_patience=9, stop_patience=9),
         "decision (fast kernels, batch 16 then 128)": get_budget(
             "decision", lr_patience=9, stop_patience=9)}
+    if args.large_batch:  # no ramp: the mean-image plateau (lr halved after 3 bad epochs)
+        for batch, lr in ((64, 2e-3), (128, 3e-3)):
+            settings[f"fast kernels, batch {batch} throughout, lr {lr:g}"] = get_budget(
+                "standard", vae_epochs=epochs, lr_patience=3, stop_patience=9,
+                vae_batch=batch, vae_lr=lr, vae_kernels="fast")
     frames = data["frames"]
     n = flat_frames(frames[tr]).shape[0]
     print(f"\nHeld-out loss per image seen: {n} training frames an epoch, "
@@ -224,6 +229,8 @@ def main() -> None:
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--precision", action="store_true", help="also bf16 against fp32")
     ap.add_argument("--no-loss", action="store_true", help="throughput tables only")
+    ap.add_argument("--large-batch", action="store_true",
+                    help="also batch 64 and 128 from the first epoch (no ramp)")
     ap.add_argument("--loss-only", action="store_true",
                     help="the held-out loss table only (its seconds are CPU seconds, so it "
                          "may share the machine; the throughput tables need idle cores)")
