@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 from dataclasses import asdict
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -95,3 +96,29 @@ def test_the_decision_budget_is_standard_with_another_vae():
     assert differ == {"name", "vae_epochs", "vae_kernels", "vae_ramp_epoch"}
     assert (decision["vae_ramp_batch"], decision["vae_ramp_lr"]) == (128, 3e-3)
     RunSpec(budget=get_budget("decision"))  # its batches fit its data
+
+
+@pytest.mark.slow  # three smoke world models, about a minute
+def test_variant_world_models_share_what_they_should(tmp_path):
+    from golden_digests import stage_digests
+
+    from vpopt.objective import world_rungs
+    from vpopt.objective.fidelity import RewardModelRung
+    from vpopt.scene.config import SceneConfig
+    from vpopt.scene.viewpoint import Viewpoint
+
+    spec = RunSpec(scene=SceneConfig(), budget=get_budget("smoke"), runs_dir=str(tmp_path))
+    rung, view = RewardModelRung(), Viewpoint(90, 30)
+
+    def run(variant):
+        return world_rungs.evaluate(spec, view, 5, spec.budget, rung.short, rung.name,
+                                    rung.version, variant=variant)
+    results = {name: run(v) for name, v in (("plain", {}), ("mdrnn", {"mdrnn": 1}),
+                                            ("vae", {"vae": 1}))}
+    digests = {k: stage_digests(Path(r.run_dir)) for k, r in results.items()}
+    assert len({r.run_dir for r in results.values()}) == 3
+    assert digests["mdrnn"]["data"] == digests["vae"]["data"] == digests["plain"]["data"]
+    assert digests["mdrnn"]["vae"] == digests["plain"]["vae"] != digests["vae"]["vae"]
+    assert len({d["mdrnn"] for d in digests.values()}) == 3
+    again = run({"mdrnn": 1})  # finished: found, not recomputed
+    assert again.cached and again.score == results["mdrnn"].score
