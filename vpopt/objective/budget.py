@@ -279,7 +279,8 @@ PRESETS: dict[str, Budget] = {
     # VAE that sees twice the images in standard's VAE seconds: the fast kernels, batch 16
     # for two epochs (until it leaves the mean image, which takes steps, not images), then
     # batch 128 at lr 3e-3 for six more. On one view's rollouts it ended at held-out loss
-    # 71 against standard's 81 (benchmarks/bench_training.py); whether it is less noisy
+    # 66.0 against standard's 80.9, in 167 against 201 CPU s (benchmarks/
+    # bench_training.py --loss-only, Xeon with AMX); whether it is less noisy
     # is what benchmarks/bench_world_noise.py measures (docs/fidelity.md).
     "decision": Budget(name="decision", rollouts=100, vae_epochs=8, vae_batch=16,
                        mdrnn_epochs=5, lr_patience=2, stop_patience=4, generations=60,
