@@ -108,10 +108,22 @@ def todo_cells(args: argparse.Namespace) -> list[tuple]:
     seen, out = set(), []
     for label, budget, view, node in cells:
         key = (label, view[0], ns.node_label(node))
-        if key not in seen and not cell_path(*key).exists():
+        if key not in seen and not finished(cell_path(*key), budget):
             seen.add(key)
             out.append((label, budget, view, node))
     return out
+
+
+def finished(path: Path, budget: Budget) -> bool:
+    """Whether ``path`` holds this budget's cell. A cell of another budget under the same
+    name (a preset whose numbers changed) is refused, never silently reused."""
+    if not path.exists():
+        return False
+    recorded = json.loads(path.read_text())["budget"]
+    if recorded != budget.to_dict():
+        raise SystemExit(f"{path} was computed with another {budget.name!r} budget than "
+                         f"today's; move it aside (a changed preset needs new cells)")
+    return True
 
 
 def run_cells(args: argparse.Namespace) -> None:
@@ -219,6 +231,26 @@ def budget_rows(labels: list[str], seeds: int, rng: np.random.Generator,
     return "\n".join(lines) + "\n" + machines(sum((data[lab][1] for lab in labels), [])), rows
 
 
+def cells_table(labels: list[str]) -> str:
+    """Every finished cell, a row a view (the design's progress, whatever is complete)."""
+    cols = [(lab, p.stem.split("_", 1)[1]) for lab in labels
+            for p in sorted((OUT / lab).glob("*.json"))]
+    cols = list(dict.fromkeys(cols))
+    if not cols:
+        return ""
+    lines = ["Finished cells (reward-model start, G = 0; * = a collapsed VAE attempt was "
+             "retried):", "", "| view | " + " | ".join(f"{lab} {node}" for lab, node in cols)
+             + " |", "|---|" + "---|" * len(cols)]
+    for view in ns.DESIGN_VIEWS:
+        row = []
+        for lab, node in cols:
+            path = cell_path(lab, view[0], node)
+            rec = json.loads(path.read_text()) if path.exists() else None
+            row.append("" if rec is None else f"{rec['score']:.2f}" + "*" * rec["collapses"])
+        lines.append(f"| {view[0]} | " + " | ".join(row) + " |")
+    return "\n".join(lines) + "\n"
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--split", action="store_true", help="standard's noise-split design")
@@ -240,6 +272,7 @@ def main(argv: list[str] | None = None) -> int:
     if args.budgets:
         part, result["budgets"] = budget_rows(args.budgets, args.seeds, rng)
         text += part
+    text += "\n" + cells_table(list(dict.fromkeys(["standard"] * args.split + args.budgets)))
     OUT.mkdir(parents=True, exist_ok=True)
     (OUT / "summary.md").write_text(text)
     (OUT / "summary.json").write_text(json.dumps(result, indent=1, default=float))
