@@ -32,7 +32,7 @@ import warnings
 from collections import deque
 from concurrent.futures import Future, ThreadPoolExecutor, wait
 from dataclasses import dataclass
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 import numpy as np
 import optuna
@@ -40,10 +40,8 @@ from optuna.trial import FrozenTrial, TrialState
 
 from vpopt.experiment import compute
 from vpopt.experiment.runner import run_many
+from vpopt.search.space import suggest_viewpoint
 from vpopt.search.storage import fail_stale, retry_trial, worker_info
-
-if TYPE_CHECKING:
-    from vpopt.search.trials import TrialLoop
 
 
 def processes(n_jobs: int) -> int:
@@ -79,9 +77,12 @@ class _Flight:
 
 
 class ConcurrentTrials:
-    """Runs ``width`` trials of ``loop``'s study at once (see the module docstring)."""
+    """Runs ``width`` trials of ``loop``'s study at once (see the module docstring).
 
-    def __init__(self, loop: TrialLoop, width: int, storage: Any = None) -> None:
+    ``loop`` is the ``vpopt.search.trials.TrialLoop`` that chose this class; it is not
+    imported here, so the two modules do not import each other."""
+
+    def __init__(self, loop: Any, width: int, storage: Any = None) -> None:
         self.loop, self.width = loop, width
         self.study, self.config = loop.study, loop.config
         self.pool = width * len(loop.seeds)
@@ -115,8 +116,6 @@ class ConcurrentTrials:
                 raise
 
     def _start(self, threads: ThreadPoolExecutor) -> None:
-        from vpopt.search.trials import suggest_viewpoint
-
         with warnings.catch_warnings():  # this loop sends the heartbeats (_retire)
             warnings.filterwarnings("ignore", message="Heartbeat of storage is supposed")
             trial = self.study.ask()

@@ -30,8 +30,7 @@ def simulate(landscape: Landscape, sampler: Any, n_trials: int, *,
     import optuna
 
     from vpopt.search.gp import recommend
-    from vpopt.search.space import SearchSpace
-    from vpopt.search.trials import suggest_viewpoint
+    from vpopt.search.space import SearchSpace, suggest_viewpoint
 
     space = space or SearchSpace()
     checkpoints = tuple(checkpoints or (n_trials,))

@@ -204,3 +204,15 @@ class SearchSpace:
         """The paper's six viewpoints (Table I) at :meth:`default_radius`, labelled a..f."""
         r = self.default_radius()
         return [(label, Viewpoint(t, p, r)) for label, t, p in PAPER_GRID]
+
+
+def suggest_viewpoint(trial: Any, config: Any) -> Viewpoint:
+    """Ask the sampler for ``theta``/``phi`` (and ``radius`` if searched) in
+    ``config.search``'s zone: ``trial`` an ``optuna.Trial``, ``config`` a ``StudyConfig``
+    (its ``search`` is a :class:`SearchSpace`)."""
+    zone = config.search.zone()
+    params = {PAN: trial.suggest_float(PAN, *zone.pan),
+              TILT: trial.suggest_float(TILT, *zone.tilt)}
+    if zone.radius_searched:
+        params[RADIUS] = trial.suggest_float(RADIUS, *zone.radius)
+    return config.search.viewpoint(params)

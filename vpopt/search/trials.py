@@ -33,10 +33,9 @@ from optuna.trial import FrozenTrial, TrialState
 from tqdm import tqdm
 
 from vpopt.experiment.runner import run_many
-from vpopt.scene.viewpoint import Viewpoint
 from vpopt.search.concurrent import ConcurrentTrials, trials_at_once
 from vpopt.search.config import StudyConfig
-from vpopt.search.space import PAN, RADIUS, TILT
+from vpopt.search.space import suggest_viewpoint
 from vpopt.search.storage import fail_stale, retry_trial, worker_info
 
 
@@ -64,16 +63,6 @@ class _QuietExpectedFailures(logging.Filter):
             self._skip_next = True
             return False
         return True
-
-
-def suggest_viewpoint(trial: optuna.Trial, config: StudyConfig) -> Viewpoint:
-    """Ask the sampler for ``theta``/``phi`` (and ``radius`` if searched)."""
-    zone = config.search.zone()
-    params = {PAN: trial.suggest_float(PAN, *zone.pan),
-              TILT: trial.suggest_float(TILT, *zone.tilt)}
-    if zone.radius_searched:
-        params[RADIUS] = trial.suggest_float(RADIUS, *zone.radius)
-    return config.search.viewpoint(params)
 
 
 class TrialLoop:
