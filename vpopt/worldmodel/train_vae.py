@@ -178,8 +178,9 @@ def ramped_batch(budget: TrainingBudget, epoch: int, optimizer: torch.optim.Opti
 
     Why a ramp: the VAE first sits at the mean image and leaves it after a number of
     *steps*, not images (measured, one view's 100 rollouts: batch 16 left it within two
-    epochs, batch 64 at lr 2e-3 only in the eighth), while a large batch trains faster
-    per image afterwards (``benchmarks/bench_training.py``)."""
+    epochs, batch 64 at lr 2e-3 only in the eighth), while a large batch runs more
+    images a second afterwards (worse per image, better per second:
+    ``benchmarks/bench_training.py``, docs/signal.md)."""
     ramp = getattr(budget, "vae_ramp_epoch", 0)
     if not ramp or epoch < ramp:
         return budget.vae_batch
@@ -208,8 +209,8 @@ def train_vae(frames_train: Any, frames_heldout: Any, budget: TrainingBudget, se
     expected to trip it: pass ``check_collapse=False`` there (the stats are still recorded).
     """
     train, held = flat_frames(frames_train), flat_frames(frames_heldout)
-    for key in ("vae_batch", "vae_ramp_batch") if getattr(budget, "vae_ramp_epoch", 0) \
-            else ("vae_batch",):
+    ramps = getattr(budget, "vae_ramp_epoch", 0) > 0
+    for key in ("vae_batch", "vae_ramp_batch") if ramps else ("vae_batch",):
         if getattr(budget, key) > train.shape[0]:
             raise ValueError(f"budget.{key} ({getattr(budget, key)}) exceeds the "
                              f"{train.shape[0]} training frames")
@@ -241,7 +242,7 @@ def train_vae(frames_train: Any, frames_heldout: Any, budget: TrainingBudget, se
     history = fit("VAE", model, train_epoch, evaluate, schedule, progress, before_epoch)
     history.update(n_train=int(train.shape[0]), n_heldout=int(held.shape[0]),
                    precision=precision, kernels=kernels)
-    if getattr(budget, "vae_ramp_epoch", 0):
+    if ramps:
         history["ramp"] = {"epoch": budget.vae_ramp_epoch, "batch": budget.vae_ramp_batch,
                            "lr_factor": budget.vae_ramp_lr / budget.vae_lr}
     model = model.to(memory_format=torch.contiguous_format)
