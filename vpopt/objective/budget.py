@@ -122,7 +122,7 @@ class Budget:
         "how VAE training computes: reference (every committed run before the decision "
         "budget) or fast (the same model and parameters: the decoder's transposed "
         "convolutions as a matrix product and sub-pixel convolutions, channels_last, "
-        "fused Adam; about 2x the images/s at batch 128 here, benchmarks/"
+        "fused Adam; 2.5x the images/s at batch 128 on the Xeon, benchmarks/"
         "bench_training.py; equal to rounding, not bit for bit)",
         default="reference",
     )
@@ -210,9 +210,8 @@ class Budget:
         later field only where it is not at its default (the scene's rule,
         ``vpopt.scene.config``), so adding a field keeps every committed run's key. A new
         field's default must therefore reproduce the runs made before it existed."""
-        default = _DEFAULT
         return {f.name: getattr(self, f.name) for f in dataclasses.fields(self)
-                if f.name in KEYED_ALWAYS or getattr(self, f.name) != getattr(default, f.name)}
+                if f.name in KEYED_ALWAYS or getattr(self, f.name) != getattr(_DEFAULT, f.name)}
 
     def check_data(self, episode_frames: int, n_targets: int) -> None:
         """Refuse a budget whose batches cannot be filled from its own data, naming the
