@@ -98,6 +98,15 @@ def popen_cli(*args: str, cwd: Path, **env: str) -> subprocess.Popen[str]:
                             stderr=subprocess.PIPE, text=True, preexec_fn=_default_sigint)
 
 
+def alive(pid: int) -> bool:
+    """Whether process ``pid`` still exists (signal 0 probes without sending)."""
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    return True
+
+
 def sqlite_url(tmp_path: Path, name: str = "synthetic") -> str:
     return f"sqlite:///{tmp_path / 'reports' / name / 'study.db'}"
 

@@ -2,14 +2,13 @@
 
 from __future__ import annotations
 
-import os
 import signal
 import time
 
 import optuna
 import pandas as pd
 import pytest
-from search_helpers import calls, popen_cli, snapshot, sqlite_url, write_study
+from search_helpers import alive, calls, popen_cli, snapshot, sqlite_url, write_study
 
 from vpopt.search import concurrent
 from vpopt.search.config import load_study
@@ -162,17 +161,9 @@ def test_a_signal_with_two_trials_in_flight_stops_their_workers(tmp_path, signum
     _, stderr = proc.communicate(timeout=30)
     assert proc.returncode == status, stderr
     deadline = time.monotonic() + 10
-    while time.monotonic() < deadline and any(_alive(pid) for pid in workers):
+    while time.monotonic() < deadline and any(alive(pid) for pid in workers):
         time.sleep(0.05)
-    assert not any(_alive(pid) for pid in workers)  # no orphan left computing
+    assert not any(alive(pid) for pid in workers)  # no orphan left computing
     states = sorted(s for _, s, _, _, _ in snapshot(sqlite_url(tmp_path), "synthetic"))
     assert states == ["FAIL", "FAIL", "WAITING", "WAITING"]
     assert calls(tmp_path) == []
-
-
-def _alive(pid: int) -> bool:
-    try:
-        os.kill(pid, 0)
-    except ProcessLookupError:
-        return False
-    return True

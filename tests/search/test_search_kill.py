@@ -2,21 +2,12 @@
 
 from __future__ import annotations
 
-import os
 import signal
 import time
 
 import pandas as pd
 import pytest
-from search_helpers import calls, popen_cli, run_cli, snapshot, sqlite_url, write_study
-
-
-def _alive(pid: int) -> bool:
-    try:
-        os.kill(pid, 0)
-    except ProcessLookupError:
-        return False
-    return True
+from search_helpers import alive, calls, popen_cli, run_cli, snapshot, sqlite_url, write_study
 
 
 def _lines(path):
@@ -82,9 +73,9 @@ def test_interrupt_with_runs_in_worker_processes_exits_and_requeues(tmp_path, si
     assert proc.returncode == status, stderr
     assert f"{word}; completed work is saved" in stderr
     deadline = time.monotonic() + 10
-    while time.monotonic() < deadline and any(_alive(pid) for pid in workers):
+    while time.monotonic() < deadline and any(alive(pid) for pid in workers):
         time.sleep(0.05)
-    assert not any(_alive(pid) for pid in workers)  # no orphan left computing
+    assert not any(alive(pid) for pid in workers)  # no orphan left computing
     states = [t[1] for t in snapshot(sqlite_url(tmp_path), "synthetic")]
     assert states == ["FAIL", "WAITING"]  # the interrupted viewpoint is queued to go first
     assert calls(tmp_path) == []  # nothing half-done was recorded as computed
