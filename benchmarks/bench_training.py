@@ -162,11 +162,15 @@ def loss_per_image(data: dict, tr: np.ndarray, ho: np.ndarray, args: argparse.Na
         "standard", vae_epochs=epochs, lr_patience=9, stop_patience=9),
         "decision (fast kernels, batch 16 then 128)": get_budget(
             "decision", lr_patience=9, stop_patience=9)}
-    if args.large_batch:  # no ramp: the mean-image plateau (lr halved after 3 bad epochs)
+    if args.large_batch:  # docs/signal.md's first table (lr halved after 3 bad epochs)
+        first = {"vae_epochs": epochs, "lr_patience": 3, "stop_patience": 9}
+        settings["standard's settings, lr halved after 3 bad epochs"] = get_budget(
+            "standard", **first)
         for batch, lr in ((64, 2e-3), (128, 3e-3)):
             settings[f"fast kernels, batch {batch} throughout, lr {lr:g}"] = get_budget(
-                "standard", vae_epochs=epochs, lr_patience=3, stop_patience=9,
-                vae_batch=batch, vae_lr=lr, vae_kernels="fast")
+                "standard", **first, vae_batch=batch, vae_lr=lr, vae_kernels="fast")
+        settings["fast kernels, batch 16 for 2 epochs, then 128 at lr 0.003"] = get_budget(
+            "decision", **first)
     frames = data["frames"]
     n = flat_frames(frames[tr]).shape[0]
     print(f"\nHeld-out loss per image seen: {n} training frames an epoch, "
