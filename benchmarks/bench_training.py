@@ -234,7 +234,8 @@ def main() -> None:
     ap.add_argument("--precision", action="store_true", help="also bf16 against fp32")
     ap.add_argument("--no-loss", action="store_true", help="throughput tables only")
     ap.add_argument("--large-batch", action="store_true",
-                    help="also batch 64 and 128 from the first epoch (no ramp)")
+                    help="also docs/signal.md's first plateau table (batch 64 and 128 from "
+                         "the first epoch, and the ramp; lr halved after 3 bad epochs)")
     ap.add_argument("--loss-only", action="store_true",
                     help="the held-out loss table only (its seconds are CPU seconds, so it "
                          "may share the machine; the throughput tables need idle cores)")
