@@ -187,6 +187,13 @@ def machines(recs: list[dict]) -> str:
             f"collapsed VAE attempts: {sum(r['collapses'] for r in recs)}\n") if recs else ""
 
 
+def resumed(rec: dict) -> bool:
+    """A cell found finished, or resumed after a kill: some of its stages were computed
+    before the call its CPU seconds measure (their seconds exceed its wall time), so
+    its CPU seconds are not a world model's cost."""
+    return rec["cached"] or rec["wall_seconds"] + 1.0 < sum(rec["timings"].values())
+
+
 def budget_rows(labels: list[str], seeds: int, rng: np.random.Generator,
                 n_boot: int = 4000) -> tuple[str, list[dict]]:
     nodes = [(i, {}) for i in range(seeds)]
@@ -198,7 +205,7 @@ def budget_rows(labels: list[str], seeds: int, rng: np.random.Generator,
     rows = []
     for lab in labels:
         y, recs = data[lab][0][:common], data[lab][1][:common * seeds]
-        t = float(np.median([r["cpu_seconds"] for r in recs if not r["cached"]] or [np.nan]))
+        t = float(np.median([r["cpu_seconds"] for r in recs if not resumed(r)] or [np.nan]))
         groups = {i: list(row) for i, row in enumerate(y)}
         rows.append({"budget": lab, "views": common, "world_models": int(y.size),
                      **fs.noise_cost(groups, t), "spread": fs.spread(groups),
