@@ -16,10 +16,16 @@ score (within-view r = 0.84 over 12 world models, docs/fidelity.md). Two designs
   resampled, the same views for both: the ratio is paired).
 
 A budget is a preset's name or a candidate's (``CANDIDATES``). Resumable: one JSON per
-finished cell in ``fidelity-results/world-noise/<budget>/``;
+finished cell in ``fidelity-results/world-noise/<cpu>/<budget>/``;
 the stage files live under ``--runs-dir`` (not committed), so a killed cell resumes at its
 last stage. Seconds are the cell's CPU seconds (one thread a process: what a run costs
 whatever else loads the machine), and its wall seconds beside them.
+
+Cells live under their CPU (``<cpu>``: ``cpu_folder``) and every table reads one CPU's
+cells: a world model's numbers are not portable across CPUs (the same seed's VAE trains
+to other weights under another CPU's kernels), so the split's contrasts, which share a
+world model's rollouts or VAE, and a price, whose seconds must be measured side by side,
+are only valid within one CPU. Tables for another CPU's cells: ``--cpu <folder>``.
 
     python -P benchmarks/bench_world_noise.py --split                     # 40 world models
     python -P benchmarks/bench_world_noise.py --budgets standard,decision --seeds 3
@@ -30,6 +36,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import re
 import time
 from pathlib import Path
 
@@ -42,7 +49,13 @@ from vpopt.objective import fidelity_stats as fs
 from vpopt.objective import noise_split as ns
 from vpopt.objective.budget import Budget, get_budget
 
-OUT = Path(__file__).resolve().parent / "fidelity-results" / "world-noise"
+ROOT = Path(__file__).resolve().parent / "fidelity-results" / "world-noise"
+OUT = ROOT / "unset"  # main() points it at one CPU's folder
+
+
+def cpu_folder(model: str) -> str:
+    """A CPU model's folder name: ``AMD EPYC`` -> ``amd-epyc``."""
+    return re.sub(r"[^a-z0-9]+", "-", re.sub(r"\((r|tm)\)", "", model.lower())).strip("-")
 
 
 #: the sweep's candidate world models: ``standard`` with these fields changed (its
@@ -65,7 +78,7 @@ def cell_path(budget_label: str, view: str, node: str) -> Path:
     return OUT / budget_label / f"{view}_{node}.json"
 
 
-def run_cell(budget: Budget, label: str, view: tuple, node: tuple, seeds: list[int],
+def run_cell(budget: Budget, path: Path, view: tuple, node: tuple, seeds: list[int],
              runs_dir: str) -> None:
     from vpopt.objective import world_rungs
     from vpopt.objective.base import RunSpec
@@ -87,7 +100,6 @@ def run_cell(budget: Budget, label: str, view: tuple, node: tuple, seeds: list[i
               "collapses": len(result.controller.get("vae_collapses", [])),
               "compute": result.compute, "cpu": cpu_model(),
               "when": time.strftime("%Y-%m-%d %H:%M", time.gmtime())}
-    path = cell_path(label, view[0], ns.node_label(node))
     path.parent.mkdir(parents=True, exist_ok=True)
     path.write_text(json.dumps(record, indent=1))
 
@@ -100,11 +112,11 @@ def todo_cells(args: argparse.Namespace) -> list[tuple]:
     for text in args.budgets:
         plain = [(i, {}) for i in range(args.seeds)]
         cells += [(text, budget_for(text), v, n) for n in plain for v in ns.DESIGN_VIEWS]
-    # seed by seed across the budgets, the split's variants last: a session that stops
-    # early leaves every budget with the same views and seeds, and the variants link the
-    # plain world models' rollouts (and VAE)
+    # seed by seed across the budgets, the split's variants straight after s0 (a variant
+    # links s0's rollouts and VAE, and the nested contrasts are the split's first answer):
+    # a session that stops early leaves every budget with the same views and seeds
     order = {label: i for i, label in enumerate(dict.fromkeys(c[0] for c in cells))}
-    cells.sort(key=lambda c: (bool(c[3][1]), c[3][0], order[c[0]]))
+    cells.sort(key=lambda c: (c[3][0] > 0, c[3][0], bool(c[3][1]), order[c[0]]))
     seen, out = set(), []
     for label, budget, view, node in cells:
         key = (label, view[0], ns.node_label(node))
@@ -134,7 +146,8 @@ def run_cells(args: argparse.Namespace) -> None:
     tqdm.write(f"world-noise: {len(todo)} world models to train")
     with tqdm(total=len(todo), desc="world models", unit="wm") as bar:
         for _ in Parallel(n_jobs=args.n_jobs, return_as="generator_unordered")(
-                delayed(run_cell)(b, label, v, n, seeds, args.runs_dir)
+                delayed(run_cell)(b, cell_path(label, v[0], ns.node_label(n)), v, n, seeds,
+                                  args.runs_dir)
                 for label, b, v, n in todo):
             bar.update(1)
 
@@ -267,7 +280,15 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--n-jobs", type=int, default=2)
     ap.add_argument("--runs-dir", default="runs")
     ap.add_argument("--report-only", action="store_true")
+    ap.add_argument("--cpu", default=None, help="tables of this CPU folder's cells "
+                    "(with --report-only; default: this machine's CPU)")
     args = ap.parse_args(argv)
+    here = cpu_folder(cpu_model())
+    if args.cpu not in (None, here) and not args.report_only:
+        raise SystemExit(f"--cpu {args.cpu!r} is another CPU than this machine's ({here!r}): "
+                         "its cells can only be read (--report-only)")
+    global OUT
+    OUT = ROOT / (args.cpu or here)
     args.budgets = [b for b in args.budgets.split(",") if b]
     if not args.report_only:
         run_cells(args)
