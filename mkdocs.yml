@@ -59,6 +59,7 @@ nav:
       - Command line: reference/cli.md
       - Python API: reference/api.md
   - Explanation:
+      - The scene and the camera: the-scene.md
       - The objective: objective.md
       - Scenes in depth: scenes.md
       - The fidelity ladder: fidelity.md
@@ -66,7 +67,10 @@ nav:
       - The noise (viewpoint signal): signal.md
       - The search: search.md
       - Reports: report.md
+      - How the code is laid out: architecture.md
   - Results:
+      - The research record: results/index.md
       - Table III: results/table3.md
       - The whole sphere: results/sphere.md
       - The known truth: results/known-truth.md
+  - Changelog: changelog.md
