@@ -165,11 +165,42 @@ def _run_test(test, x, y, rng, n_resamples, alpha) -> TestResult:
     return TestResult(stat, p)
 
 
+def exact_pairs(x, y) -> TestResult | None:
+    """The test of paired scores whose per-seed differences are all equal, else ``None``.
+
+    Then the seeds' noise cancels in the pairs (an objective whose noise is the seed's
+    alone does this) and the difference is exact: the statistic is the sign count
+    (seeds where ``x`` beat ``y`` less those where it lost) and the p-value the limit of
+    the paired t test as the spread goes to 0: 0 for a nonzero difference, 1 for none.
+    So ``p < alpha`` exactly when the zero-width interval excludes 0, as for every test.
+    """
+    x, y = np.asarray(x, dtype=float), np.asarray(y, dtype=float)
+    d = x - y
+    # equal up to the rounding of the subtraction: a few ulps of the scores' scale
+    ulps = 64 * np.finfo(float).eps * max(1.0, float(np.abs(x).max()), float(np.abs(y).max()))
+    if d.size < 2 or np.ptp(d) > ulps:
+        return None
+    mean = float(d.mean())
+    return TestResult(float(np.sign(mean) * d.size) if abs(mean) > ulps else 0.0,
+                      0.0 if abs(mean) > ulps else 1.0)
+
+
+def _exact_note(x, y) -> str:
+    d, n = float(np.mean(x - y)), int(x.size)
+    return (f"every seed's difference is exactly {d:+.4g}: the seeds' noise cancels in the "
+            f"pairs, so the difference is exact (p is the paired test's limit at zero "
+            f"spread; an exact sign test on these {n} seeds would give "
+            f"p = {min(1.0, 2.0 * 0.5 ** n) if exact_pairs(x, y).statistic else 1.0:.3g})")
+
+
 def _power_fields(test, x, y, diff, alpha, power_target):
     """``(power, min_detectable_difference, note)`` for the comparison's design."""
+    exact = exact_pairs(x, y) if test in PAIRED_TESTS else None
+    if exact is not None:
+        return (1.0 if exact.statistic else 0.0), 0.0, _exact_note(x, y)
     if test in PAIRED_TESTS:
         d = x - y
-        sd = float(d.std(ddof=1))  # > 0: _run_test rejected constant differences
+        sd = float(d.std(ddof=1))  # > 0: exact_pairs took constant differences
         n_a = n_b = d.size
     else:
         sd = effects.pooled_sd(x, y)
@@ -234,7 +265,8 @@ def compare(
     method = interval or INTERVAL_OF[test]
     diff = difference_interval(x, y, method, 1 - alpha, rng=_clone(gen),
                                n_resamples=n_resamples)
-    result = _run_test(test, x, y, gen, n_resamples, alpha)
+    exact = exact_pairs(x, y) if test in PAIRED_TESTS else None
+    result = exact or _run_test(test, x, y, gen, n_resamples, alpha)
     g, g_low, g_high = effects.hedges_g_interval(x, y, 1 - alpha)
     pw, mdd, note = _power_fields(test, x, y, diff.estimate, alpha, power_target)
     if test in ("bootstrap-t", "paired") and diff.warning and "skewed" in diff.warning:
