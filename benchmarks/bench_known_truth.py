@@ -16,7 +16,7 @@ the table is what a reviewer gets from the committed files. Per study:
   confirm run that repeats a search run is not paid twice), the screen's rows apart;
 
 then the multi-fidelity study's compute over the plain study's, in all and for the stages
-that map the sphere (screen, trials and the map checks, :mod:`vpopt.search.map_checks`,
+that map the sphere (screen, trials and the map checks, :mod:`vpopt.decision.map_checks`,
 against the plain study's trials: where the cheap fidelity acts). A study
 whose report is not there yet, or has no decision yet, is printed as such.
 

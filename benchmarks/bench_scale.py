@@ -15,7 +15,7 @@ Three parts, all printed (``--parts``; the committed output is
   each run's committed ``compute_s`` with the code's dependency structure: the screen in
   batches of ``n_jobs`` runs (each batch waits for its slowest); the search with
   ``cores // seeds_per_trial`` trials at once, told in order
-  (:mod:`vpopt.search.concurrent`); the race (:mod:`vpopt.search.race`) stage by
+  (:mod:`vpopt.study.concurrent`); the race (:mod:`vpopt.decision.race`) stage by
   stage, one more seed per survivor a stage plus its one-seed look-ahead; the map checks
   in one batch. The critical path is the stage that stops shrinking.
 - ``regret``: on ``bench_search.py``'s synthetic landscapes, the sphere sampler's regret

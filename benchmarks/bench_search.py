@@ -114,7 +114,7 @@ def one_screened_run(objective: str, rep: int, checkpoints: tuple[int, ...],
 
     from vpopt.search.gp import recommend
     from vpopt.search.prior import ScreenPrior
-    from vpopt.search.trials import suggest_viewpoint
+    from vpopt.study.trials import suggest_viewpoint
 
     warnings.simplefilter("ignore")
     optuna.logging.set_verbosity(optuna.logging.ERROR)

@@ -3,7 +3,7 @@
 For every landscape, noise cell and repetition this runs an in-memory study of 30 trials
 with the default sampler (``SphereGPSampler``, ``vpopt.search.simulate.simulate``; trial
 value = mean of 2 noisy runs), takes the study's recommendation (posterior-mean argmax)
-and maps the worse region at it (``vpopt.search.worse_region``, P >= 0.95) twice: with
+and maps the worse region at it (``vpopt.decision.worse_region``, P >= 0.95) twice: with
 the noise the GP learns (``learned``) and with the noise measured from the two seeds'
 spread as a floor (``measured``). Against the truth (the expected score of every cell
 and of the recommendation, noise-free) it reports, area-weighted over the zone:
@@ -41,6 +41,7 @@ import joblib
 import numpy as np
 import pandas as pd
 
+from vpopt.decision.worse_region import replicate_noise, worse_region
 from vpopt.objective.result import top_quartile_mean
 from vpopt.objective.synthetic import (
     BASE,
@@ -56,7 +57,6 @@ from vpopt.search.gp import SphereGP
 from vpopt.search.sampler import SphereGPSampler
 from vpopt.search.simulate import simulate
 from vpopt.search.space import SearchSpace
-from vpopt.search.worse_region import replicate_noise, worse_region
 
 N_TRIALS, EXTRA_SD = 30, 1.35
 NOISE = {"synthetic": 0.0, "large": EXTRA_SD}

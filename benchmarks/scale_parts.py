@@ -56,8 +56,8 @@ def _search_stage(result: Any, name: str) -> tuple[float, list[float]]:
 
 def _one(folder: Path, label: str, base: dict[str, Any], trials: int, backend: str,
          processes: int, address: str | None) -> dict[str, Any]:
-    from vpopt.search.config import load_study
-    from vpopt.search.study import run_study
+    from vpopt.study.config import load_study
+    from vpopt.study.run import run_study
 
     name = f"{label}-{backend}-{processes}"
     flags = {"n_jobs": processes} | ({"scheduler": address} if address else {})
@@ -189,11 +189,11 @@ def _critical(top: dict[str, float], lead: str, runs: pd.DataFrame, first: int) 
 
 def _concurrent_study(landscape: Any, sampler: Any, n: int, width: int,
                       seeds: tuple[int, int]) -> list[Any]:
-    """Ask ``width`` trials ahead, tell in order (vpopt.search.concurrent's schedule)."""
+    """Ask ``width`` trials ahead, tell in order (vpopt.study.concurrent's schedule)."""
     import optuna
 
     from vpopt.search.space import SearchSpace
-    from vpopt.search.trials import suggest_viewpoint
+    from vpopt.study.trials import suggest_viewpoint
 
     study = optuna.create_study(direction="maximize", sampler=sampler)
     config = type("C", (), {"search": SearchSpace()})()

@@ -16,7 +16,7 @@ from vpopt.docgen.tables import sections_of
 from vpopt.experiment.grid_config import GridConfig
 from vpopt.objective.budget import PRESETS, Budget
 from vpopt.scene import files as scene_files
-from vpopt.search.config import StudyConfig
+from vpopt.study.config import StudyConfig
 
 
 def _keys(cls: type) -> set[str]:

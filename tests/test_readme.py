@@ -8,7 +8,7 @@ from pathlib import Path
 import pytest
 
 from vpopt.scene.files import load_scene
-from vpopt.search.config import load_study
+from vpopt.study.config import load_study
 
 ROOT = Path(__file__).resolve().parent.parent
 README = (ROOT / "README.md").read_text()

@@ -8,7 +8,9 @@ Layers, each its own sub-package, lowest first (a layer imports only those above
                        (``vpopt.objective:evaluate``) and synthetic objectives
 - ``vpopt.stats``      intervals, tests, power, selection and equivalence (pure functions)
 - ``vpopt.experiment`` the runner, run records, study/grid file core, ``vpopt grid``
-- ``vpopt.search``     ``vpopt study``: Optuna search over the viewpoint sphere, confirm stage
+- ``vpopt.search``     proposing viewpoints: the sphere GP, its samplers, the trials' storage
+- ``vpopt.decision``   concluding: the confirm stage, its race, the decision, the worse region
+- ``vpopt.study``      ``vpopt study``: the study file, run through the search, then the decision
 - ``vpopt.report``     ``vpopt report``: tables, plots and HTML from what studies and grids wrote
 """
 

@@ -34,8 +34,8 @@ and tests. Start with `vpopt study studies/demo.toml`, then `vpopt report report
 COMMANDS: dict[str, tuple[str, str]] = {
     "render": ("vpopt.scene.cli", "render a viewpoint (or the paper's six) to PNG"),
     "evaluate": ("vpopt.objective.cli", "score one viewpoint with the world-model pipeline"),
-    "study": ("vpopt.search.cli", "search the viewpoint sphere with Optuna (the main job)"),
-    "status": ("vpopt.search.status", "show where a study stands (trials, compute, race)"),
+    "study": ("vpopt.study.cli", "search the viewpoint sphere with Optuna (the main job)"),
+    "status": ("vpopt.study.status", "show where a study stands (trials, compute, race)"),
     "grid": ("vpopt.grid_cli", "run a fixed grid of viewpoints (the paper's Table III)"),
     "report": ("vpopt.report.cli", "export tables, plots and HTML for a study or grid"),
 }

@@ -12,7 +12,7 @@ from vpopt.experiment.grid import _old_rows
 from vpopt.experiment.grid_config import from_dict, load_grid
 from vpopt.experiment.records import paper_label
 from vpopt.objective.budget import PRESETS
-from vpopt.search.config import from_dict as study_from_dict
+from vpopt.study.config import from_dict as study_from_dict
 
 
 def test_shipped_grid_files_load():

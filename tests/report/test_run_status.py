@@ -15,7 +15,7 @@ from vpopt.experiment.grid_config import load_grid
 from vpopt.experiment.records import RUN_COLUMNS
 from vpopt.report.analysis import analyse
 from vpopt.report.data import load_report
-from vpopt.search.tables import tables
+from vpopt.study.tables import tables
 
 COLLAPSING = '''
 """Test objective: wrapped_peak whose runs at pan 0, tilt 45 report a collapsed VAE."""

@@ -7,7 +7,7 @@ from search_helpers import ROOT, run_cli, write_study
 
 from vpopt.experiment.compute import ComputeConfig
 from vpopt.experiment.grid_config import load_grid
-from vpopt.search.config import load_study
+from vpopt.study.config import load_study
 
 
 @pytest.mark.parametrize("changes, words", [

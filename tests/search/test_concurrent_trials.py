@@ -10,10 +10,10 @@ import pandas as pd
 import pytest
 from search_helpers import alive, calls, popen_cli, snapshot, sqlite_url, write_study
 
-from vpopt.search import concurrent
-from vpopt.search.config import load_study
-from vpopt.search.study import run_study
-from vpopt.search.trials import StudyError
+from vpopt.study import concurrent
+from vpopt.study.config import load_study
+from vpopt.study.run import run_study
+from vpopt.study.trials import StudyError
 
 #: n_jobs = 2 and one seed a trial: two trials at once
 TWO_AT_ONCE = dict(n_trials=8, n_jobs=2, seeds_per_trial=1, warm_start=False,

@@ -20,8 +20,8 @@ from search_helpers import ROOT, run_cli, snapshot, sqlite_url, write_study
 
 from vpopt.experiment.grid import run_grid
 from vpopt.experiment.grid_config import load_grid
-from vpopt.search.config import load_study
-from vpopt.search.study import run_study
+from vpopt.study.config import load_study
+from vpopt.study.run import run_study
 
 distributed = pytest.importorskip("distributed")
 

@@ -17,8 +17,8 @@ from vpopt.report.analysis import analyse
 from vpopt.report.build import build_report
 from vpopt.report.data import load_report
 from vpopt.report.plots import view_targets
-from vpopt.search.config import load_study
-from vpopt.search.study import run_study
+from vpopt.study.config import load_study
+from vpopt.study.run import run_study
 
 #: confirm.delta in reward units: the synthetic objective has no references to scale it
 MAP = {"confirm__delta": 0.6, "n_trials": 10}

@@ -1,7 +1,7 @@
 """A multi-fidelity study's map checks: decision-rung runs where the screen is lowest.
 
 The checks run after the decision, where the search never went, so the worse-region map
-measures the screen's slope there (vpopt.search.map_checks). Real Optuna studies on the
+measures the screen's slope there (vpopt.decision.map_checks). Real Optuna studies on the
 synthetic screen and objective (seconds); ``calls`` counts what was computed.
 """
 
@@ -15,11 +15,11 @@ import pandas as pd
 import pytest
 from search_helpers import MF_STUDY, calls, write_study
 
-from vpopt.search import map_checks
-from vpopt.search.config import load_study
-from vpopt.search.screen import build_prior, load_table, screen_points
+from vpopt.decision import map_checks
 from vpopt.search.space import angular_distance
-from vpopt.search.study import run_study
+from vpopt.study.config import load_study
+from vpopt.study.run import run_study
+from vpopt.study.screen import build_prior, load_table, screen_points
 
 #: the small multi-fidelity study with a δ (the synthetic objective has no references)
 MF = {**MF_STUDY, "confirm__delta": 0.6}

@@ -8,7 +8,7 @@ from search_helpers import ROOT, write_study
 from vpopt.experiment.grid_config import from_dict as grid_from_dict
 from vpopt.scene.config import SceneConfig
 from vpopt.scene.files import load_scene
-from vpopt.search.config import load_study
+from vpopt.study.config import load_study
 
 REGION = """
 description = "the paper's scene, camera kept to the left half and mid tilts"
@@ -69,7 +69,7 @@ def test_a_missing_scene_file_names_it(tmp_path):
 def test_a_real_study_runs_on_the_second_robot(tmp_path):
     import json
 
-    from vpopt.search.study import run_study
+    from vpopt.study.run import run_study
 
     data = {"objective": "vpopt.objective:evaluate", "scene": "panda", "n_trials": 2,
             "seeds_per_trial": 1, "warm_start": False, "search__radius": 1.8,

@@ -5,8 +5,8 @@ from __future__ import annotations
 import pytest
 from search_helpers import run_cli, snapshot, sqlite_url, write_study
 
-from vpopt.search.config import load_study
-from vpopt.search.study import run_study
+from vpopt.study.config import load_study
+from vpopt.study.run import run_study
 
 
 @pytest.fixture(scope="module")

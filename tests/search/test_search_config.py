@@ -6,11 +6,12 @@ import pytest
 from search_helpers import ROOT, study_data, toml_dumps, write_study
 
 from vpopt import stats
+from vpopt.decision.config import ConfirmConfig
 from vpopt.objective.budget import PRESETS
-from vpopt.search import config as cfg
-from vpopt.search.config import load_study
+from vpopt.search.config import SAMPLER_NAMES, SamplerConfig
 from vpopt.search.factory import SAMPLERS, grid_values, make_sampler
 from vpopt.search.space import SearchSpace
+from vpopt.study.config import load_study
 
 
 @pytest.mark.parametrize("name", ["demo", "sphere-quick", "sphere-paper"])
@@ -132,9 +133,9 @@ def test_bad_flag_values(tmp_path):
 
 
 def test_tables_agree_with_other_layers():
-    assert set(cfg.SAMPLER_NAMES) == set(SAMPLERS)
+    assert set(SAMPLER_NAMES) == set(SAMPLERS)
     for name in SAMPLERS:
-        make_sampler(cfg.SamplerConfig(name=name), SearchSpace(), seed=1)
+        make_sampler(SamplerConfig(name=name), SearchSpace(), seed=1)
 
 
 def test_confirm_and_report_read_the_one_list_of_tests():
@@ -142,18 +143,18 @@ def test_confirm_and_report_read_the_one_list_of_tests():
 
     # Every test vpopt.stats offers is accepted by the study file and the report ...
     for name in stats.TESTS:
-        assert cfg.ConfirmConfig(test=name).test == name
+        assert ConfirmConfig(test=name).test == name
         assert StatsSpec(test=name).test == name
     for name in stats.CORRECTIONS:
         assert StatsSpec(correction=name).correction == name
     # ... and a name it does not offer is refused by both, with the list it does.
     allowed = ", ".join(stats.TESTS)
     with pytest.raises(ValueError, match=f"confirm.test must be one of {allowed}"):
-        cfg.ConfirmConfig(test="t-test")
+        ConfirmConfig(test="t-test")
     with pytest.raises(ValueError, match=f"stats.test must be one of {allowed}"):
         StatsSpec(test="t-test")
     # The defaults are the stats package's (issue 11): paired by seed in the confirm stage.
-    assert cfg.ConfirmConfig().test == stats.DEFAULT_PAIRED_TEST
+    assert ConfirmConfig().test == stats.DEFAULT_PAIRED_TEST
     assert StatsSpec().test == stats.DEFAULT_TEST
     assert StatsSpec().correction == stats.DEFAULT_CORRECTION
 

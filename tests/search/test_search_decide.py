@@ -8,8 +8,8 @@ from __future__ import annotations
 
 import pytest
 
+from vpopt.decision.decide import as_good_as_best, decide, statement
 from vpopt.objective.synthetic import LANDSCAPES
-from vpopt.search.decide import as_good_as_best, decide, statement
 
 SEEDS = list(range(500, 508))
 NARROW = LANDSCAPES["narrow_peak"]  # optimum 210/45 (-2.88), broad hill 60/25 (-3.9)

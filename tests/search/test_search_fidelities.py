@@ -16,13 +16,13 @@ from search_helpers import MF_SCREEN, MF_STUDY, calls, snapshot, sqlite_url, wri
 
 from vpopt.experiment.records import RUN_COLUMNS
 from vpopt.objective import synthetic
-from vpopt.search import screen as screen_module
-from vpopt.search import trials as trials_module
-from vpopt.search.config import FidelityConfig, load_study
-from vpopt.search.fidelity_checks import screen_minimum
 from vpopt.search.prior import ScreenPrior, fit_scale
 from vpopt.search.space import SearchSpace
-from vpopt.search.study import run_study
+from vpopt.study import screen as screen_module
+from vpopt.study import trials as trials_module
+from vpopt.study.config import FidelityConfig, load_study
+from vpopt.study.fidelity_checks import screen_minimum
+from vpopt.study.run import run_study
 
 SCREEN, MF = MF_SCREEN, MF_STUDY
 

@@ -12,9 +12,9 @@ from collections import Counter
 import pytest
 from search_helpers import calls, write_study
 
-from vpopt.search import confirm as confirm_module
-from vpopt.search.config import load_study
-from vpopt.search.study import run_study
+from vpopt.decision import confirm as confirm_module
+from vpopt.study.config import load_study
+from vpopt.study.run import run_study
 
 #: a small race: 3 seeds a stage-one, delta wide enough for the synthetic noise
 RACE = {"confirm__rule": "select", "confirm__delta": 0.6, "confirm__first_stage": 3,
@@ -114,8 +114,8 @@ def test_one_seed_per_trial_finishes_and_says_why_there_is_no_map(tmp_path):
 def _race_on(tmp_path, scores, n_jobs):
     """run_race over three contestants whose run of seed ``s`` scores ``scores[i][s]``, in
     batches of ``n_jobs``: ``(selection, table, batches run, runs ahead)``."""
+    from vpopt.decision import race
     from vpopt.scene.viewpoint import Viewpoint
-    from vpopt.search import race
 
     config = load_study(write_study(tmp_path / f"n{n_jobs}", n_jobs=n_jobs,
                                     confirm__first_stage=4, confirm__max_seeds=30), {})

@@ -15,10 +15,10 @@ import pytest
 from search_helpers import ROOT, write_study
 
 from vpopt.cli import main
-from vpopt.search import confirm as confirm_module
-from vpopt.search.config import load_study
+from vpopt.decision import confirm as confirm_module
 from vpopt.search.storage import open_storage
-from vpopt.search.study import run_study
+from vpopt.study.config import load_study
+from vpopt.study.run import run_study
 
 RACE = {"confirm__rule": "select", "confirm__delta": 0.6, "confirm__first_stage": 3,
         "confirm__max_seeds": 12, "n_trials": 10}

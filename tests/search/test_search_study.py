@@ -11,11 +11,11 @@ from search_helpers import calls, snapshot, sqlite_url, write_study
 
 from vpopt import stats
 from vpopt.experiment.records import RUN_COLUMNS
-from vpopt.search import trials as trials_module
-from vpopt.search.config import load_study
 from vpopt.search.storage import open_storage
-from vpopt.search.study import run_study
-from vpopt.search.trials import StudyError
+from vpopt.study import trials as trials_module
+from vpopt.study.config import load_study
+from vpopt.study.run import run_study
+from vpopt.study.trials import StudyError
 
 
 def _run(path, **overrides):

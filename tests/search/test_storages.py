@@ -25,7 +25,7 @@ from vpopt.search.storage import (
     recover_dead_trials,
     worker_info,
 )
-from vpopt.search.tables import SEEDS_ATTR, tables
+from vpopt.study.tables import SEEDS_ATTR, tables
 
 PG_URL = "postgresql://postgres@127.0.0.1:5432/test"
 CONFIG = StorageConfig(heartbeat_interval=1, grace_period=30)

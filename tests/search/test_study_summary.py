@@ -12,7 +12,7 @@ from pathlib import Path
 from search_helpers import ROOT, write_study
 
 from vpopt.cli import main
-from vpopt.search.cli import _decision_line
+from vpopt.study.cli import _decision_line
 
 #: a race capped at its first stage with a margin no noise allows: it cannot decide
 UNDECIDED = {"confirm__rule": "select", "confirm__delta": 0.01, "confirm__first_stage": 3,

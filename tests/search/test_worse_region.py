@@ -1,4 +1,4 @@
-"""The map of the worse region (``vpopt.search.worse_region``) and its drawing.
+"""The map of the worse region (``vpopt.decision.worse_region``) and its drawing.
 
 Fast: GP fits on a few dozen synthetic trials, no Optuna study. The truth is
 ``Landscape.expected`` of ``vpopt.objective.synthetic``.
@@ -15,10 +15,10 @@ import pandas as pd
 import pytest
 from matplotlib import rc_context
 
+from vpopt.decision.worse_region import replicate_noise, worse_region, worse_region_record
 from vpopt.objective.synthetic import LANDSCAPES, Landscape
 from vpopt.search.gp import SphereGP
 from vpopt.search.space import SearchSpace, Zone, angular_distance
-from vpopt.search.worse_region import replicate_noise, worse_region, worse_region_record
 
 ROOT = Path(__file__).resolve().parents[2]
 ZONE = SearchSpace().zone()

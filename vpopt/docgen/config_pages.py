@@ -74,7 +74,7 @@ def _config_page(title: str, cls: type, module: Any, shorthand: dict[str, str]) 
 
 
 def study_file_page() -> str:
-    from vpopt.search import config as study_config
+    from vpopt.study import config as study_config
 
     return _config_page("Study file", study_config.StudyConfig, study_config,
                         study_config._SHORTHAND)
@@ -148,7 +148,7 @@ def undocumented() -> list[str]:
     """``Class.field`` of every config field the reference would show without a help text."""
     from vpopt.experiment import grid_config
     from vpopt.scene.parts import CameraRegion, Obstacle, Target
-    from vpopt.search import config as study_config
+    from vpopt.study import config as study_config
 
     classes = {Budget, SceneConfig, CameraRegion, Obstacle, Target}
     for top in (study_config.StudyConfig, grid_config.GridConfig):

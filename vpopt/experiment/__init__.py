@@ -1,6 +1,6 @@
 """Experiments: runs of the objective over chosen viewpoints, and the tables they write.
 
-``vpopt study`` (:mod:`vpopt.search`, Bayesian search over the sphere) and ``vpopt grid``
+``vpopt study`` (:mod:`vpopt.study`, Bayesian search over the sphere) and ``vpopt grid``
 (here, a fixed grid such as the paper's Table III) are two ways to choose viewpoints over
 one runner, one seed list, one run-record type and one writer of ``runs.csv`` /
 ``curves.csv``; :mod:`vpopt.report` only reads what they wrote. Modules:

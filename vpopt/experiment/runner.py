@@ -125,7 +125,7 @@ def run_many(spec: RunSpec, tasks: Sequence[tuple[Viewpoint, int]], n_jobs: int,
 
     ``n_jobs == 1`` (or one task) runs in this process; otherwise a reusable loky pool is
     used (started once per process). ``pool``: the size of the one loky pool that several
-    threads share (concurrent trials, :mod:`vpopt.search.concurrent`); every task then
+    threads share (concurrent trials, :mod:`vpopt.study.concurrent`); every task then
     runs in it. In a Dask session (:mod:`vpopt.experiment.compute`) every task runs on
     the cluster. The first failing run raises.
     """

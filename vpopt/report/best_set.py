@@ -1,7 +1,7 @@
 """Which viewpoints a report's runs cannot tell from the best, and the Result's wording.
 
 :func:`best_set` is the multiple comparison with the best of
-:func:`vpopt.search.decide.as_good_as_best`: a study's comes from its ``best.json``
+:func:`vpopt.decision.decide.as_good_as_best`: a study's comes from its ``best.json``
 (computed on the confirm runs); a grid's is computed here from its runs, paired by seed
 on the seeds every rated viewpoint shares (the unpaired default test of
 ``vpopt.stats`` when fewer than two are shared), with the report's seeded Generator.
@@ -17,8 +17,8 @@ import numpy as np
 import pandas as pd
 
 from vpopt import stats
+from vpopt.decision.decide import as_good_as_best
 from vpopt.report.data import shared_seeds
-from vpopt.search.decide import as_good_as_best
 
 
 def best_set(data: Any, runs: pd.DataFrame, viewpoints: pd.DataFrame, alpha: float,

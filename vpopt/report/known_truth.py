@@ -241,8 +241,8 @@ def scene_of(data: ReportData) -> Any:
 def _grid(data: ReportData, record: dict[str, Any] | None
           ) -> tuple[np.ndarray, np.ndarray, float]:
     """The map's grid edges and radius, or the default grid over the study's zone."""
+    from vpopt.decision.worse_region import N_GRID
     from vpopt.report.plane import _zone, recommendation, trial_points
-    from vpopt.search.worse_region import N_GRID
 
     grid = (record or {}).get("grid") or {}
     rec = (record or {}).get("recommendation") or {}

@@ -37,7 +37,7 @@ class Surface:
     points: np.ndarray
     values: np.ndarray
     note: str
-    #: ``best.json``'s ``worse_region`` record (:mod:`vpopt.search.worse_region`), if any.
+    #: ``best.json``'s ``worse_region`` record (:mod:`vpopt.decision.worse_region`), if any.
     worse: dict[str, Any] | None = None
     #: a multi-fidelity study's map checks (``stage = "check"``), fitted with the trials
     checks: np.ndarray | None = None
@@ -107,7 +107,7 @@ def posterior_surface(data: ReportData, runs: pd.DataFrame) -> Surface | None:
 
 def check_points(runs: pd.DataFrame) -> tuple[np.ndarray, np.ndarray]:
     """``[theta, phi, radius]`` and the mean score of each map check (``stage = "check"``,
-    :mod:`vpopt.search.map_checks`); empty for every other study."""
+    :mod:`vpopt.decision.map_checks`); empty for every other study."""
     if "stage" not in runs.columns or not (runs["stage"] == "check").any():
         return np.zeros((0, 3)), np.zeros(0)
     g = runs[runs["stage"] == "check"].groupby("candidate", sort=True).agg(

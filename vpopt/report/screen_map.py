@@ -1,6 +1,6 @@
 """A multi-fidelity study's screen map: the cheap rung over the whole searched zone.
 
-Read from ``screen.csv`` (written by ``vpopt.search.screen``: one row per screen run),
+Read from ``screen.csv`` (written by ``vpopt.study.screen``: one row per screen run),
 averaged over its seeds per viewpoint and drawn as a pan/tilt scatter coloured by score,
 the recommendation and the decision-rung trials on top, so a reader sees what the search
 was steered by. The rung's name and version come from ``best.json``'s ``fidelities``. A

@@ -1,6 +1,6 @@
 """A study's select-rule race in the report: who ran how many seeds, and who was dropped.
 
-Read from ``best.json``'s ``selection`` (written by ``vpopt.search.race``): one row per
+Read from ``best.json``'s ``selection`` (written by ``vpopt.decision.race``): one row per
 contestant with its seeds, mean and interval, and when it was eliminated; the section
 says the rule, δ and where δ came from, and the seeds the race cost. A study decided by
 ``rule = "fixed"`` has no ``selection`` and the report shows nothing of this.

@@ -26,7 +26,9 @@ from sklearn.gaussian_process import GaussianProcessRegressor
 from sklearn.gaussian_process.kernels import ConstantKernel, Matern, WhiteKernel
 from threadpoolctl import threadpool_limits
 
-from vpopt.search.space import Zone, angular_distance
+from vpopt._moved import forward
+from vpopt.search.space import Zone, nearest, spread
+from vpopt.search.space import candidate_points as _candidate_points
 
 
 def chord(arc_deg: float) -> float:
@@ -105,8 +107,8 @@ class SphereGP:
         """Fit to trial ``values`` at ``points``; ``noise_variance`` is an optional floor.
 
         ``noise_variance`` (value units: a number, or one per point) is each trial value's
-        known noise variance, for example measured from the spread of its seeds
-        (:func:`vpopt.search.worse_region.replicate_noise`). It enters the fit as a fixed
+        known noise variance, for example measured from the spread of its seeds (the
+        worse-region map's caller measures it so). It enters the fit as a fixed
         per-point ``alpha`` (heteroscedastic), ``K = k(X, X) + diag(noise / scale^2) +
         white I``, and the WhiteKernel then learns only noise beyond it: a floor, not a
         cap. None (the default: the sampler's and the recommendation's fit) learns all of
@@ -247,15 +249,6 @@ class Candidate:
         return np.array([self.theta, self.phi, self.radius])
 
 
-def candidate_points(zone: Zone, evaluated: np.ndarray, order: np.ndarray, seed: int,
-                     n: int = 4096) -> np.ndarray:
-    """Dense QMC points, the evaluated points and local perturbations of the best few."""
-    rng = np.random.default_rng([seed, 7])
-    top = evaluated[order[:3]]
-    local = [zone.perturb(top, s, 64, rng) for s in (1.5, 4.0, 10.0)]
-    return np.vstack([zone.qmc(n, seed), evaluated, *local])
-
-
 def recommend(zone: Zone, points: np.ndarray, values: np.ndarray, seed: int, *,
               n_top: int = 1, min_separation: float = 10.0, evaluated_only: bool = False,
               trial_numbers: list[int] | None = None, decimals: int = 1,
@@ -275,32 +268,26 @@ def recommend(zone: Zone, points: np.ndarray, values: np.ndarray, seed: int, *,
     values = np.asarray(values, dtype=float)
     numbers = list(range(len(points))) if trial_numbers is None else list(trial_numbers)
     if len(points) < 3:
-        order = np.argsort(-values)
-        return [_candidate(points[i], values[i], 0.0, points, numbers)
-                for i in order[:n_top]]
-    model = (SphereGP(zone, random_state=seed) if prior is None
-             else prior.model(zone, random_state=seed)).fit(points, values)
-    fitted, _ = model.predict(points)
-    order = np.argsort(-fitted)
-    if evaluated_only:
-        cands = points
+        cands, mean, sd = points, values, np.zeros(len(values))
+        chosen = list(np.argsort(-values)[:n_top])
     else:
-        extra = zone.clip(np.round(candidate_points(zone, points, order, seed), decimals))
-        cands = np.vstack([points, extra])
-    mean, sd = model.predict(cands)
-    chosen: list[int] = []
-    for i in np.argsort(-mean, kind="stable"):
-        if all(angular_distance(cands[i], cands[j])[0] >= min_separation for j in chosen):
-            chosen.append(int(i))
-        if len(chosen) == n_top:
-            break
-    return [_candidate(cands[i], mean[i], sd[i], points, numbers) for i in chosen]
+        model = (SphereGP(zone, random_state=seed) if prior is None
+                 else prior.model(zone, random_state=seed)).fit(points, values)
+        fitted, _ = model.predict(points)
+        cands = points
+        if not evaluated_only:
+            extra = _candidate_points(zone, points, np.argsort(-fitted), seed)
+            cands = np.vstack([points, zone.clip(np.round(extra, decimals))])
+        mean, sd = model.predict(cands)
+        chosen = spread(cands, np.argsort(-mean, kind="stable"), n_top, min_separation)
+    out = []
+    for i in chosen:
+        p = cands[i]
+        k, d = nearest(p, points)  # the trial whose runs say most about it
+        out.append(Candidate(float(p[0]), float(p[1]), float(p[2]), float(mean[i]),
+                             float(sd[i]), numbers[k], d))
+    return out
 
 
-def _candidate(p: np.ndarray, mean: float, sd: float, evaluated: np.ndarray,
-               numbers: list[int]) -> Candidate:
-    d = angular_distance(np.repeat(p[None, :], len(evaluated), axis=0), evaluated)
-    d = d + 1e3 * np.abs(evaluated[:, 2] - p[2])  # another radius is another camera
-    k = int(np.argmin(d))
-    return Candidate(float(p[0]), float(p[1]), float(p[2]), float(mean), float(sd),
-                     numbers[k], float(d[k]))
+#: ``candidate_points`` moved to the sphere's geometry, :mod:`vpopt.search.space`.
+__getattr__ = forward(__name__, {"candidate_points": "vpopt.search.space"})

@@ -129,6 +129,39 @@ def angular_distance(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     return np.degrees(np.arccos(np.clip(np.sum(unit(a) * unit(b), axis=1), -1.0, 1.0)))
 
 
+def candidate_points(zone: Zone, evaluated: np.ndarray, order: np.ndarray, seed: int,
+                     n: int = 4096) -> np.ndarray:
+    """Dense QMC points, the evaluated points and local perturbations of the best few."""
+    rng = np.random.default_rng([seed, 7])
+    top = evaluated[order[:3]]
+    local = [zone.perturb(top, s, 64, rng) for s in (1.5, 4.0, 10.0)]
+    return np.vstack([zone.qmc(n, seed), evaluated, *local])
+
+
+def spread(points: np.ndarray, order: Any, n: int, separation_deg: float,
+           taken: np.ndarray | None = None) -> list[int]:
+    """The first ``n`` indices of ``order`` whose points are ``separation_deg`` of arc from
+    every point of ``taken`` and from each other (fewer if no more are that far apart)."""
+    kept = [] if taken is None else list(np.asarray(taken, dtype=float).reshape(-1, 3))
+    out: list[int] = []
+    for i in order:
+        if len(out) == n:
+            break
+        if all(angular_distance(points[i], q)[0] >= separation_deg for q in kept):
+            out.append(int(i))
+            kept.append(points[i])
+    return out
+
+
+def nearest(p: np.ndarray, points: np.ndarray) -> tuple[int, float]:
+    """The index of the row of ``points`` nearest ``p``, and its angle in degrees (a
+    point at another radius is another camera: it counts as 1000 degrees per metre)."""
+    d = angular_distance(np.repeat(p[None, :], len(points), axis=0), points)
+    d = d + 1e3 * np.abs(points[:, 2] - p[2])
+    k = int(np.argmin(d))
+    return k, float(d[k])
+
+
 def _pair(name: str, value: Any) -> tuple[float, float]:
     ok = isinstance(value, tuple | list) and len(value) == 2 and all(
         isinstance(v, int | float) and not isinstance(v, bool) and math.isfinite(v)

@@ -15,6 +15,10 @@ Every trial records its owner (``user_attrs["worker"]``: host, pid, a per-proces
 before it samples anything, so :func:`recover_dead_trials` can fail and re-queue a
 RUNNING trial left by a killed process on this host at once, without waiting for its
 heartbeat to go stale.
+
+What the storage holds is read back here too: :func:`complete_trials` (the points and
+values a model is fitted to), :func:`trial_runs` (the trials' per-seed run records) and
+:func:`attr_runs` (the runs a later stage stores as study user attributes).
 """
 
 from __future__ import annotations
@@ -27,14 +31,17 @@ import sqlite3
 import time
 import uuid
 import warnings
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import IO, Any
 
+import numpy as np
 import optuna
 from optuna.storages import RDBStorage, RetryHeartbeatStaleTrialCallback
 from optuna.trial import FrozenTrial, TrialState
+
+from vpopt.search.space import PAN, RADIUS, TILT, Zone
 
 try:
     import fcntl
@@ -224,3 +231,40 @@ def fail_stale(study: optuna.Study) -> None:
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", optuna.exceptions.ExperimentalWarning)
         optuna.storages.fail_stale_trials(study)
+
+
+def complete_trials(study: optuna.Study, zone: Zone
+                    ) -> tuple[np.ndarray, np.ndarray, list[FrozenTrial]]:
+    """The COMPLETE trials by number: their ``[theta, phi, radius]`` points (a fixed
+    radius is ``zone``'s), their values, and the trials."""
+    trials = sorted(study.get_trials(deepcopy=False, states=(TrialState.COMPLETE,)),
+                    key=lambda t: t.number)
+    r0 = zone.radius[0]
+    points = np.array([[t.params[PAN], t.params[TILT], t.params.get(RADIUS, r0)]
+                       for t in trials]).reshape(-1, 3)
+    return points, np.array([t.value for t in trials], dtype=float), trials
+
+
+def trial_runs(study: optuna.Study) -> Iterator[dict[str, Any]]:
+    """The search's runs, as ``{stage: "search", trial, candidate, worker, datetime,
+    record}``: every COMPLETE trial's per-seed records (``user_attrs["runs"]``), by trial."""
+    trials = study.get_trials(deepcopy=False, states=(TrialState.COMPLETE,))
+    for t in sorted(trials, key=lambda t: t.number):
+        worker = t.user_attrs.get("worker") or {}
+        when = t.datetime_complete.isoformat() if t.datetime_complete else ""
+        for record in t.user_attrs.get("runs", []):
+            yield {"stage": "search", "trial": t.number, "candidate": "",
+                   "worker": worker, "datetime": when, "record": record}
+
+
+def attr_runs(study: optuna.Study, stage: str, keys: list[str],
+              candidate: Callable[[dict[str, Any]], str] = lambda item: ""
+              ) -> Iterator[dict[str, Any]]:
+    """The runs a later stage stored as study user attributes ``keys`` (in that order,
+    each ``{"record", "worker", "datetime", ...}``), in :func:`trial_runs`' form."""
+    attrs = study.user_attrs
+    for key in keys:
+        item = attrs[key]
+        yield {"stage": stage, "trial": None, "candidate": candidate(item),
+               "worker": item.get("worker") or {}, "datetime": item.get("datetime", ""),
+               "record": item["record"]}

@@ -1,7 +1,7 @@
 """Several trials at once in one process: ``n_jobs // seeds_per_trial`` in flight.
 
 A study with ``n_jobs = N`` and ``s`` seeds a trial keeps ``k = N // s`` trials running
-(``k = 1``: the plain loop of :mod:`vpopt.search.trials`, unchanged). This process asks
+(``k = 1``: the plain loop of :mod:`vpopt.study.trials`, unchanged). This process asks
 the sampler for each new trial while the others run, exactly as ``k`` workers on one
 server storage would: the running trials are in the storage as RUNNING, and the
 sphere sampler puts them in its model as kriging-believer points. The ``k * s`` runs in
@@ -18,7 +18,7 @@ the price of concurrency, measured in ``benchmarks/bench_scale.py``. The cost of
 order is idle slots when run times differ; the objective's run cache means a result held
 in memory when the driver is killed is not recomputed (its runs are on disk).
 
-The rules of :mod:`vpopt.search.trials` hold here too: no trial starts once COMPLETE +
+The rules of :mod:`vpopt.study.trials` hold here too: no trial starts once COMPLETE +
 RUNNING reach ``n_trials``, a surplus trial is failed before it runs, each trial records
 its owner before it samples and its runs only when all are done, a failing trial is
 FAIL with ``user_attrs["error"]``, Ctrl-C fails and re-queues every trial in flight.
@@ -79,7 +79,7 @@ class _Flight:
 class ConcurrentTrials:
     """Runs ``width`` trials of ``loop``'s study at once (see the module docstring).
 
-    ``loop`` is the ``vpopt.search.trials.TrialLoop`` that chose this class; it is not
+    ``loop`` is the ``vpopt.study.trials.TrialLoop`` that chose this class; it is not
     imported here, so the two modules do not import each other."""
 
     def __init__(self, loop: Any, width: int, storage: Any = None) -> None:

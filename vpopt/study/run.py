@@ -10,7 +10,7 @@ Order of work, so that a bad input never touches an existing study:
    RUNNING by dead processes, enqueue the paper's six viewpoints if asked
    (``skip_if_exists=True``);
 4. run trials until the study holds ``n_trials`` COMPLETE ones (old ones count, so
-   re-running the same command resumes; see :mod:`vpopt.search.trials`);
+   re-running the same command resumes; see :mod:`vpopt.study.trials`);
 5. regenerate ``runs.csv``/``curves.csv`` from the storage (also after Ctrl-C), and, when
    no trial is still running elsewhere, recommend, confirm and write ``best.json``.
 
@@ -20,7 +20,7 @@ address fails at once); the storage is only ever opened by this process.
 
 A multi-fidelity study (``[fidelities]``) also checks its screen rung before step 2, its
 rungs' versions against the stored ones in step 2, and maps the screen (resumably,
-:mod:`vpopt.search.screen`) before step 4; the sampler and the recommendation then use
+:mod:`vpopt.study.screen`) before step 4; the sampler and the recommendation then use
 the screen as the GP's prior mean (:mod:`vpopt.search.prior`).
 """
 
@@ -37,12 +37,12 @@ import optuna
 from optuna.trial import TrialState
 
 from vpopt.experiment import compute
-from vpopt.search.config import StudyConfig
-from vpopt.search.confirm import finalize
 from vpopt.search.factory import make_sampler
 from vpopt.search.storage import StorageHandle, open_storage, recover_dead_trials
-from vpopt.search.tables import SEEDS_ATTR, write_tables
-from vpopt.search.trials import TrialLoop
+from vpopt.study.config import StudyConfig
+from vpopt.study.finish import finalize
+from vpopt.study.tables import SEEDS_ATTR, write_tables
+from vpopt.study.trials import TrialLoop
 
 IDENTITY_ATTR = "vpopt_identity"
 log = logging.getLogger("vpopt.search")
@@ -138,7 +138,7 @@ def run_study(config: StudyConfig, *, progress: bool = True) -> StudyResult:
     """Run (or resume, or join) the study of ``config``; see the module docstring."""
     config.run_spec().resolve()  # a bad objective fails before any work
     if config.fidelities.enabled:
-        from vpopt.search.screen import screen_rung
+        from vpopt.study.screen import screen_rung
 
         screen_rung(config)  # so does a screen rung that is not an Objective
     sampler = make_sampler(config.sampler, config.search, config.sampler_seed())
@@ -161,7 +161,7 @@ def _run(config: StudyConfig, handle: StorageHandle, sampler: optuna.samplers.Ba
     _check_identity(study, config)
     screen = prior = None
     if config.fidelities.enabled:
-        from vpopt.search import screen as screen_stage
+        from vpopt.study import screen as screen_stage
 
         screen_stage.check_versions(study, config)
     seeds = _seed_list(study, config)

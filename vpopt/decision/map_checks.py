@@ -4,7 +4,7 @@ A multi-fidelity study's model reads ``y = a + b s(x) + g(x)`` (:mod:`vpopt.sear
 ``b`` fitted on the trials. The search spends the decision rung where the screen is high,
 near the optimum, so its trials span little of the screen's range, and where the screen
 is low nothing measures how far down the decision rung goes. There the map
-(:mod:`vpopt.search.worse_region`, whose difference sd carries ``b``'s standard error)
+(:mod:`vpopt.decision.worse_region`, whose difference sd carries ``b``'s standard error)
 can be sure of nothing and flags nothing. Measured on ``reports/occluded-mf`` (10 trials):
 the trials' screen values span -0.128 to -0.101 m of the screen's -0.54 to -0.10 m; their
 correlation with the trial values is -0.59, driven by one steep view that sees every
@@ -24,7 +24,7 @@ so the decision cannot depend on them.
 Storage and resume: each run is a study user attribute ``vpopt_check:<theta>:<phi>:
 <radius>:<seed>`` (``{"check", "record", "worker", "datetime"}``), stored batch by batch
 (``n_jobs`` runs), so a killed stage resumes with no finished run run again. They are
-``runs.csv`` rows with ``stage = "check"`` (:mod:`vpopt.search.tables`), and
+``runs.csv`` rows with ``stage = "check"`` (:mod:`vpopt.study.tables`), and
 ``best.json``'s ``worse_region.checks`` lists them.
 """
 
@@ -38,56 +38,47 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 from tqdm import tqdm
 
+from vpopt.decision import race
+from vpopt.decision.config import StudySettings
+from vpopt.decision.worse_region import worse_region_record
 from vpopt.experiment.runner import run_many
 from vpopt.scene.viewpoint import Viewpoint
-from vpopt.search import race
-from vpopt.search.config import StudyConfig
-from vpopt.search.space import angular_distance
+from vpopt.search.space import spread
 from vpopt.search.storage import worker_info
-from vpopt.search.tables import CHECK_PREFIX
-from vpopt.search.worse_region import worse_region_record
 
 if TYPE_CHECKING:
     import optuna
 
     from vpopt.search.prior import ScreenPrior
-    from vpopt.search.screen import ScreenTable
 
+CHECK_PREFIX = "vpopt_check:"
 
 def check_key(vp: Viewpoint, seed: int) -> str:
     """The study user-attribute key of a map check's run."""
     return f"{CHECK_PREFIX}{vp.theta:.6f}:{vp.phi:.6f}:{vp.radius:.6f}:{int(seed)}"
 
 
-def check_points(table: ScreenTable, prior: ScreenPrior, trials: np.ndarray, n: int,
+def check_points(screen: np.ndarray, prior: ScreenPrior, trials: np.ndarray, n: int,
                  separation_deg: float) -> np.ndarray:
     """The ``(n, 3)`` views to check (module doc): the screen's points by ascending
     ``s(x)``, each ``separation_deg`` from the trials and the points already taken. Fewer
     than ``n`` if the zone holds no more such points."""
-    points = np.asarray(table.points, dtype=float)
+    points = np.asarray(screen, dtype=float)
     order = np.argsort(prior.surface(points), kind="stable")
-    taken = [np.asarray(p, dtype=float) for p in np.asarray(trials).reshape(-1, 3)]
-    out: list[np.ndarray] = []
-    for i in order:
-        if len(out) == n:
-            break
-        p = points[i]
-        if all(angular_distance(p, q)[0] >= separation_deg for q in taken):
-            out.append(p)
-            taken.append(p)
-    return np.array(out).reshape(-1, 3)
+    return points[spread(points, order, n, separation_deg, taken=trials)].reshape(-1, 3)
 
 
 def _viewpoint(p: np.ndarray) -> Viewpoint:
     return Viewpoint(round(float(p[0]), 6), round(float(p[1]), 6), round(float(p[2]), 6))
 
 
-def run_checks(study: optuna.Study, config: StudyConfig, table: ScreenTable,
+def run_checks(study: optuna.Study, config: StudySettings, screen: np.ndarray,
                prior: ScreenPrior, trials: np.ndarray, seeds: list[int], *,
                progress: bool = False) -> list[dict[str, Any]]:
     """Run the checks the storage lacks; each check as ``{"point", "viewpoint", "seeds",
-    "scores", "screen"}`` in choice order (the map's extra points)."""
-    points = check_points(table, prior, trials, config.fidelities.map_checks,
+    "scores", "screen"}`` in choice order (the map's extra points). ``screen``: the
+    screen's points (trial coordinates, ``(n, 3)``)."""
+    points = check_points(screen, prior, trials, config.fidelities.map_checks,
                           config.sampler.explore_lengthscale)
     views = [_viewpoint(p) for p in points]
     attrs = study.user_attrs
@@ -108,23 +99,24 @@ def run_checks(study: optuna.Study, config: StudyConfig, table: ScreenTable,
                     "check": i, "record": rec, "worker": worker_info(), "datetime": now})
                 known[(i, s)] = rec
             bar.update(len(chunk))
-    screen = prior.surface(points) if len(points) else np.zeros(0)
+    surface = prior.surface(points) if len(points) else np.zeros(0)
     return [{"point": [float(v) for v in points[i]], "viewpoint": vp.to_dict(),
              "seeds": list(seeds), "scores": [float(known[(i, s)]["score"]) for s in seeds],
-             "screen": float(screen[i])} for i, vp in enumerate(views)]
+             "screen": float(surface[i])} for i, vp in enumerate(views)]
 
 
-def map_stage(study: optuna.Study, config: StudyConfig, report: dict[str, Any],
-              fitted: tuple[np.ndarray, np.ndarray, list], screen: ScreenTable | None,
+def map_stage(study: optuna.Study, config: StudySettings, report: dict[str, Any],
+              fitted: tuple[np.ndarray, np.ndarray, list], screen: np.ndarray | None,
               prior: ScreenPrior | None, seeds: list[int], *, progress: bool = False
               ) -> None:
-    """The end of :func:`vpopt.search.confirm.finalize`: ``best.json``'s ``worse_region``.
+    """The end of :func:`vpopt.decision.confirm.conclude`: ``best.json``'s ``worse_region``.
 
     Where the GP, with each trial's noise measured from its seeds, is 95% sure f is more
     than δ below the recommendation (the select rule's δ, or the same default from the
     runs' references). A multi-fidelity study first runs its checks (module doc), only
     when a map can be drawn at all: a recommendation, a δ and two or more seeds a trial.
-    ``fitted``: the complete trials' points, values and trials; ``seeds``: the trials'.
+    ``fitted``: the complete trials' points, values and trials; ``seeds``: the trials';
+    ``screen``: a multi-fidelity study's screen points (``ScreenTable.points``), or None.
     """
     points, values, trials = fitted
     if len(values) < 3 or report["recommendation"] is None:
@@ -143,7 +135,7 @@ def map_stage(study: optuna.Study, config: StudyConfig, report: dict[str, Any],
     map_record(config, report, fitted, delta, prior, checks)
 
 
-def map_record(config: StudyConfig, report: dict[str, Any],
+def map_record(config: StudySettings, report: dict[str, Any],
                fitted: tuple[np.ndarray, np.ndarray, list], delta: float,
                prior: ScreenPrior | None = None, checks: list[dict[str, Any]] | None = None
                ) -> None:
@@ -187,4 +179,4 @@ def _list_checks(record: dict[str, Any], checks: list[dict[str, Any]]) -> None:
     record["checks_rule"] = (
         "fidelities.map_checks views at the decision rung after the decision, lowest "
         "screen first, each sampler.explore_lengthscale from the trials and each other; "
-        "fitted with the trials, not used by the recommendation (vpopt.search.map_checks)")
+        "fitted with the trials, not used by the recommendation (vpopt.decision.map_checks)")

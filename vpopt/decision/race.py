@@ -31,8 +31,8 @@ from typing import Any
 from tqdm import tqdm
 
 from vpopt import stats
+from vpopt.decision.config import StudySettings
 from vpopt.scene.viewpoint import Viewpoint
-from vpopt.search.config import StudyConfig
 
 #: ``(label, viewpoint)`` of every contestant, in order; the baseline last
 Targets = list[tuple[str, Viewpoint]]
@@ -40,7 +40,7 @@ Targets = list[tuple[str, Viewpoint]]
 RunBatch = Callable[[list[tuple[str, Viewpoint, int]]], list[dict[str, Any]]]
 
 
-def resolve_delta(config: StudyConfig, records: list[dict[str, Any]]) -> dict[str, Any]:
+def resolve_delta(config: StudySettings, records: list[dict[str, Any]]) -> dict[str, Any]:
     """``{"delta", "source", ...}``: ``confirm.delta`` as given, or ``delta_normalised``
     times ``oracle - blind`` of the runs' references; ``ValueError`` if neither exists."""
     cfg = config.confirm
@@ -100,7 +100,7 @@ def ahead_count(targets: Targets, table: list[list[float]], seeds: list[int],
                if (vp, s) in known)
 
 
-def run_race(config: StudyConfig, targets: Targets, seeds: list[int],
+def run_race(config: StudySettings, targets: Targets, seeds: list[int],
              known: dict[tuple[Viewpoint, int], dict], run_batch: RunBatch, delta: float, *,
              progress: bool = False) -> tuple[stats.Selection, list[list[float]]]:
     """Race ``targets`` on ``seeds`` (the study's list, ``max_seeds`` long) to a decision.

@@ -14,7 +14,7 @@ without its curve), stored batch by batch (``n_jobs`` runs through
 killed screen resumes with no finished point run again. ``reports/<name>/screen.csv``
 (``SCREEN_COLUMNS``) is rewritten atomically from the storage when the stage ends,
 interrupted or not; ``runs.csv`` gets the same runs as rows with ``stage = "screen"``
-(after the search and confirm rows, :mod:`vpopt.search.tables`).
+(after the search and confirm rows, :mod:`vpopt.study.tables`).
 
 The rungs' versions are stored at creation (``vpopt_fidelities``) and compared on
 resume: a screen or decision rung whose ``version`` changed is refused before anything
@@ -39,12 +39,12 @@ from vpopt.experiment.records import compute_seconds, write_csv
 from vpopt.experiment.runner import run_many
 from vpopt.objective.base import FunctionObjective, Objective, resolve_objective
 from vpopt.scene.viewpoint import Viewpoint
-from vpopt.search.config import StudyConfig
 from vpopt.search.prior import ScreenPrior
 from vpopt.search.space import PAN, RADIUS, TILT
 from vpopt.search.storage import worker_info
-from vpopt.search.tables import SCREEN_PREFIX, iter_runs, screen_key
-from vpopt.search.trials import StudyError
+from vpopt.study.config import StudyConfig
+from vpopt.study.tables import SCREEN_PREFIX, iter_runs, screen_key
+from vpopt.study.trials import StudyError
 
 if TYPE_CHECKING:
     import optuna

@@ -1,7 +1,7 @@
 """The trial loop: one viewpoint per trial, its seeds in parallel, until N are COMPLETE.
 
 With ``n_jobs >= 2 * seeds_per_trial`` several trials run at once instead
-(:mod:`vpopt.search.concurrent`, under the same rules); what follows is the loop of one.
+(:mod:`vpopt.study.concurrent`, under the same rules); what follows is the loop of one.
 
 Each iteration runs ``study.optimize(..., n_trials=1)``, which gives Optuna's heartbeat
 thread and stale-trial check on server storages for free, and then counts: the loop
@@ -33,10 +33,10 @@ from optuna.trial import FrozenTrial, TrialState
 from tqdm import tqdm
 
 from vpopt.experiment.runner import run_many
-from vpopt.search.concurrent import ConcurrentTrials, trials_at_once
-from vpopt.search.config import StudyConfig
 from vpopt.search.space import suggest_viewpoint
 from vpopt.search.storage import fail_stale, retry_trial, worker_info
+from vpopt.study.concurrent import ConcurrentTrials, trials_at_once
+from vpopt.study.config import StudyConfig
 
 
 class StudyError(RuntimeError):
@@ -88,7 +88,7 @@ class TrialLoop:
         optuna_log.addFilter(quiet)
         width = trials_at_once(self.config.n_jobs, len(self.seeds))
         try:
-            if width > 1:  # several trials at once: vpopt.search.concurrent
+            if width > 1:  # several trials at once: vpopt.study.concurrent
                 return ConcurrentTrials(self, width, self.storage).run(bar)
             while True:
                 fail_stale(self.study)

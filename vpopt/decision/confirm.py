@@ -1,22 +1,28 @@
-"""The end of a study: the recommendation, its confirmation, and ``best.json``.
+"""The confirm stage, and :func:`conclude`: a study's decision on its complete trials.
 
 1. Fit the sphere GP to every COMPLETE trial and name the viewpoint with the highest
-   posterior mean (over dense candidates and the evaluated points; evaluated points only
-   for the ``grid`` sampler), not the luckiest trial.
+   posterior mean (:func:`vpopt.search.gp.recommend`: over dense candidates and the
+   evaluated points; evaluated points only for the ``grid`` sampler), not the luckiest
+   trial.
 2. Confirm: the ``confirm.n_candidates`` best by posterior mean (``min_separation``
    apart) and the baseline paper viewpoint are each evaluated on the first
-   ``confirm.seeds`` seeds of the study's seed list. Runs already in the storage (the
-   search's own seeds, or an earlier confirm) are reused, new ones are stored as study
-   user attributes batch by batch, so an interrupted confirm resumes.
+   ``confirm.seeds`` seeds of the study's seed list (``rule = "select"``: a race,
+   :mod:`vpopt.decision.race`). Runs already in the storage (the search's own seeds, or
+   an earlier confirm) are reused, new ones are stored as study user attributes
+   ``vpopt_confirm:<theta>:<phi>:<radius>:<seed>`` batch by batch, so an interrupted
+   confirm resumes.
 3. Report each candidate with ``vpopt.stats.mean_interval`` and
    ``vpopt.stats.compare`` against the baseline (same seeds, so ``paired`` is valid).
-4. Decide (:mod:`vpopt.search.decide`): ``best.json``'s ``recommendation`` is the
+4. Decide (:mod:`vpopt.decision.decide`): ``best.json``'s ``recommendation`` is the
    answer *after* confirmation (a candidate that beats the baseline, or the baseline),
    with its verdict and a plain-words ``statement``; ``as_good_as_best`` is the set of
    confirmed viewpoints not significantly worse than the best one. The model's argmax
    stays in the file as ``model_argmax``. Without a confirm stage
    (``confirm.n_candidates = 0``) the recommendation is the argmax, marked unconfirmed.
-   Everything plus the study's provenance goes to ``reports/<study>/best.json``.
+5. Map the worse region (:mod:`vpopt.decision.map_checks`).
+
+:func:`conclude` returns all of it as a dict; the study adds its provenance and writes
+it as ``reports/<study>/best.json`` (:func:`vpopt.study.finish.finalize`).
 """
 
 from __future__ import annotations
@@ -24,39 +30,49 @@ from __future__ import annotations
 import datetime as dt
 import os
 import sys
+from collections.abc import Iterator
 from typing import Any
 
 import numpy as np
 import optuna
-from optuna.trial import TrialState
 from tqdm import tqdm
 
 from vpopt import stats
-from vpopt.atomic import write_json_atomic
-from vpopt.experiment.runner import machine_info, run_many
-from vpopt.masking import scrub
-from vpopt.objective.result import package_versions
+from vpopt.decision import race
+from vpopt.decision.config import StudySettings
+from vpopt.decision.decide import as_good_as_best, decide, statement
+from vpopt.decision.map_checks import CHECK_PREFIX, map_stage
+from vpopt.experiment.runner import run_many
 from vpopt.scene.viewpoint import Viewpoint
-from vpopt.search import race
-from vpopt.search.config import StudyConfig
-from vpopt.search.decide import as_good_as_best, decide, statement
 from vpopt.search.gp import Candidate, SphereGP, recommend
-from vpopt.search.map_checks import map_stage
 from vpopt.search.space import PAN, RADIUS, TILT
-from vpopt.search.storage import worker_info
-from vpopt.search.tables import confirm_key, iter_runs
+from vpopt.search.storage import attr_runs, trial_runs, worker_info
+
+CONFIRM_PREFIX = "vpopt_confirm:"
 
 
-def _complete(study: optuna.Study, config: StudyConfig) -> tuple[np.ndarray, np.ndarray, list]:
-    trials = sorted(study.get_trials(deepcopy=False, states=(TrialState.COMPLETE,)),
-                    key=lambda t: t.number)
-    r0 = config.search.zone().radius[0]
-    points = np.array([[t.params[PAN], t.params[TILT], t.params.get(RADIUS, r0)]
-                       for t in trials]).reshape(-1, 3)
-    return points, np.array([t.value for t in trials], dtype=float), trials
+def confirm_key(vp: Viewpoint, seed: int) -> str:
+    """The study user-attribute key of a confirm run.
+
+    A storage name, not a viewpoint identity (code compares ``Viewpoint`` objects, tables
+    use ``vpopt.stats.viewpoint_key``); its format is what stored studies hold.
+    """
+    return f"{CONFIRM_PREFIX}{vp.theta:.6f}:{vp.phi:.6f}:{vp.radius:.6f}:{int(seed)}"
 
 
-def _baseline(config: StudyConfig, points: np.ndarray, values: np.ndarray,
+def stored_runs(study: optuna.Study) -> Iterator[dict[str, Any]]:
+    """Every stored run of the decision rung, as ``{stage, trial, candidate, worker,
+    datetime, record}``: the trials' (``search``), then the confirm stage's, then the map
+    checks' (``check``), each stage's in key order."""
+    keys = sorted(study.user_attrs)
+    yield from trial_runs(study)
+    yield from attr_runs(study, "confirm", [k for k in keys if k.startswith(CONFIRM_PREFIX)],
+                         lambda item: item.get("candidate", ""))
+    yield from attr_runs(study, "check", [k for k in keys if k.startswith(CHECK_PREFIX)],
+                         lambda item: f"check-{item['check'] + 1}")
+
+
+def _baseline(config: StudySettings, points: np.ndarray, values: np.ndarray,
               prior: Any = None) -> tuple[str, Viewpoint, float | None] | None:
     """The paper viewpoint to test against: ``(label, viewpoint, posterior mean)``."""
     choice = config.confirm.baseline
@@ -80,13 +96,13 @@ def _baseline(config: StudyConfig, points: np.ndarray, values: np.ndarray,
 
 def _known_runs(study: optuna.Study) -> dict[tuple[Viewpoint, int], dict[str, Any]]:
     known: dict[tuple[Viewpoint, int], dict[str, Any]] = {}
-    for item in iter_runs(study):
+    for item in stored_runs(study):
         rec = item["record"]
         known.setdefault((Viewpoint(**rec["viewpoint"]), int(rec["seed"])), rec)
     return known
 
 
-def store_batch(study: optuna.Study, config: StudyConfig,
+def store_batch(study: optuna.Study, config: StudySettings,
                 chunk: list[tuple[str, Viewpoint, int]]) -> list[dict[str, Any]]:
     """Run ``chunk`` (``(label, viewpoint, seed)``, at most ``n_jobs`` long) and store
     each record as a study user attribute before returning (a kill loses no finished run)."""
@@ -98,11 +114,11 @@ def store_batch(study: optuna.Study, config: StudyConfig,
     return records
 
 
-def _batch_size(config: StudyConfig) -> int:
+def _batch_size(config: StudySettings) -> int:
     return max(1, config.n_jobs if config.n_jobs > 0 else os.cpu_count() or 1)
 
 
-def confirm_runs(study: optuna.Study, config: StudyConfig, targets: list[tuple[str, Viewpoint]],
+def confirm_runs(study: optuna.Study, config: StudySettings, targets: list[tuple[str, Viewpoint]],
                  seeds: list[int], *, progress: bool = False) -> dict[str, list[float]]:
     """Scores of each ``(label, viewpoint)`` on ``seeds``, running only what is missing.
 
@@ -137,7 +153,7 @@ def _describe(label: str, c: Candidate) -> dict[str, Any]:
             "nearest_trial": c.nearest_trial, "nearest_trial_distance_deg": c.nearest_distance}
 
 
-def _statistics(config: StudyConfig, scores: list[float], base: list[float] | None,
+def _statistics(config: StudySettings, scores: list[float], base: list[float] | None,
                 names: tuple[str, str], seeds: list[int], same: bool) -> dict[str, Any]:
     """Interval of ``scores`` (on ``seeds``, its own) and its comparison with the baseline
     on the seeds both have (a prefix of the seed list: the select rule stops some early)."""
@@ -163,27 +179,18 @@ def _statistics(config: StudyConfig, scores: list[float], base: list[float] | No
     return out
 
 
-def provenance(config: StudyConfig, study: optuna.Study, storage_url: str) -> dict[str, Any]:
-    states = [t.state for t in study.get_trials(deepcopy=False)]
-    return scrub({  # no password of any URL (file, flags, storage, scheduler) recorded
-        "study": config.name, "study_file": config.source_text,
-        "study_file_path": config.source_path, "storage": storage_url,
-        "config": config.to_dict(), "seeds": study.user_attrs.get("vpopt_seeds"),
-        "budget": config.budget.to_dict(), "sampler": config.sampler.name,
-        "n_trials_requested": config.n_trials,
-        "n_complete": states.count(TrialState.COMPLETE),
-        "n_failed": states.count(TrialState.FAIL), "versions": package_versions(),
-        "date": dt.datetime.now(dt.UTC).isoformat(timespec="seconds"),
-        "worker": worker_info(), "machine": machine_info(), "argv": sys.argv,
-    })
+def conclude(study: optuna.Study, config: StudySettings,
+             fitted: tuple[np.ndarray, np.ndarray, list], seeds: list[int], *,
+             progress: bool = False, screen: np.ndarray | None = None, prior: Any = None
+             ) -> dict[str, Any]:
+    """Recommend, confirm, decide and map: ``best.json``'s decision, as a dict.
 
-
-def finalize(study: optuna.Study, config: StudyConfig, storage_url: str,
-             seeds: list[int], *, progress: bool = False, screen: Any = None,
-             prior: Any = None) -> dict[str, Any]:
-    """Recommend, confirm and write ``best.json``; the report as a dict. ``screen`` and
-    ``prior``: a multi-fidelity study's (:mod:`vpopt.search.screen`, docs/search.md)."""
-    points, values, trials = _complete(study, config)
+    ``fitted``: the complete trials' points, values and trials
+    (:func:`vpopt.search.storage.complete_trials`); ``seeds``: the study's seed list.
+    ``screen`` (the screen's points) and ``prior``: a multi-fidelity study's
+    (docs/search.md).
+    """
+    points, values, trials = fitted
     if not len(values):
         raise ValueError(f"study {config.name!r} has no complete trial to recommend from")
     cfg = config.confirm
@@ -213,23 +220,11 @@ def finalize(study: optuna.Study, config: StudyConfig, storage_url: str,
             **described[0], "verdict": "unconfirmed",
             "statement": f"{_where(described[0]['viewpoint'])} is the model's posterior-mean "
                          "argmax, not confirmed (confirm.n_candidates = 0)."}
-    map_stage(study, config, report, (points, values, trials), screen, prior,
+    map_stage(study, config, report, fitted, screen, prior,
               seeds[:config.seeds_per_trial], progress=progress)
-    best = max(trials, key=lambda t: t.value)
-    report["best_trial"] = {"number": best.number, "value": best.value,
-                            "viewpoint": best.user_attrs.get("viewpoint"),
-                            "note": "the luckiest trial, for reference; not the answer"}
-    if screen is not None and prior is not None:
-        from vpopt.search.screen import fidelity_record  # only multi-fidelity studies
-
-        report["fidelities"] = fidelity_record(study, config, screen, prior, points, values,
-                                               trials)
-    report["provenance"] = provenance(config, study, storage_url)
-    write_json_atomic(config.report_dir / "best.json", report)
     return report
 
-
-def _confirm(study: optuna.Study, config: StudyConfig, seeds: list[int],
+def _confirm(study: optuna.Study, config: StudySettings, seeds: list[int],
              labelled: list[tuple[str, Candidate]], described: list[dict[str, Any]],
              base: tuple[str, Viewpoint, float | None] | None, report: dict[str, Any],
              progress: bool) -> None:
@@ -250,7 +245,7 @@ def _confirm(study: optuna.Study, config: StudyConfig, seeds: list[int],
                 rng=np.random.default_rng(config.root_seed)).to_dict()}
 
 
-def _select(study: optuna.Study, config: StudyConfig, seeds: list[int],
+def _select(study: optuna.Study, config: StudySettings, seeds: list[int],
             labelled: list[tuple[str, Candidate]], described: list[dict[str, Any]],
             base: tuple[str, Viewpoint, float | None] | None, report: dict[str, Any],
             progress: bool) -> None:
@@ -283,7 +278,7 @@ def _select(study: optuna.Study, config: StudyConfig, seeds: list[int],
     _decide_select(config, report, sel, targets, table, seeds, delta_info["delta"])
 
 
-def _decide_select(config: StudyConfig, report: dict[str, Any], sel: stats.Selection,
+def _decide_select(config: StudySettings, report: dict[str, Any], sel: stats.Selection,
                    targets: list[tuple[str, Viewpoint]], table: list[list[float]],
                    seeds: list[int], delta: float) -> None:
     """The recommendation in the select rule's words; the as-good-as-best set on the
@@ -338,7 +333,7 @@ def _where(vp: dict[str, float]) -> str:
     return f"θ = {vp['theta']:.1f}°, φ = {vp['phi']:.1f}°"
 
 
-def _decide(config: StudyConfig, report: dict[str, Any], seeds: list[int]) -> None:
+def _decide(config: StudySettings, report: dict[str, Any], seeds: list[int]) -> None:
     """Fill ``recommendation`` and ``as_good_as_best`` from the confirm runs."""
     cfg, base = config.confirm, report["baseline"]
     base_vp = Viewpoint(**base["viewpoint"]) if base is not None else None

@@ -1,6 +1,6 @@
 """The ``[fidelities]`` rules that need the rest of the study file (zone, sampler, objective).
 
-:class:`vpopt.search.config.FidelityConfig` checks its own table; the checks here need the
+:class:`vpopt.study.config.FidelityConfig` checks its own table; the checks here need the
 other tables too and run in ``StudyConfig.__post_init__``, so a bad file is refused before
 any database is opened. This module imports neither Optuna nor scikit-learn.
 """
@@ -62,4 +62,4 @@ def check_study_fidelities(fid: Any, sampler: str, explore_lengthscale: float,
             f"fidelities.screen_points must be >= {least} for this zone, got {points!r}: "
             f"the screen's points must be no farther apart than sampler.explore_lengthscale "
             f"({explore_lengthscale:g} degrees, the smallest feature the search looks for), "
-            "so n >= zone area / lengthscale^2 (vpopt.search.fidelity_checks.screen_minimum)")
+            "so n >= zone area / lengthscale^2 (vpopt.study.fidelity_checks.screen_minimum)")

@@ -1,7 +1,7 @@
 """``vpopt study STUDY.toml [flags]``: run, resume or join a viewpoint search.
 
-This module only maps flags onto :class:`~vpopt.search.config.StudyConfig`; the work is
-:func:`vpopt.search.study.run_study`. Flags override the study file. Importing it is
+This module only maps flags onto :class:`~vpopt.study.config.StudyConfig`; the work is
+:func:`vpopt.study.run.run_study`. Flags override the study file. Importing it is
 cheap (no Optuna, no scikit-learn), so ``--help`` and bad study files answer at once.
 """
 
@@ -12,7 +12,8 @@ import sys
 from typing import Any
 
 from vpopt.objective.budget import PRESETS
-from vpopt.search.config import SAMPLER_NAMES, load_study
+from vpopt.search.config import SAMPLER_NAMES
+from vpopt.study.config import load_study
 
 EPILOG = """\
 Re-running the same command resumes the study until it holds --n-trials COMPLETE trials;
@@ -134,8 +135,8 @@ def _confirm_line(cand: dict[str, Any]) -> str:
 def run(args: argparse.Namespace) -> int:
     config = load_study(args.study_file, overrides(args))
     config.run_spec().resolve()  # fail fast, before Optuna is even imported
-    from vpopt.search.study import run_study  # heavy imports only once the file is valid
-    from vpopt.search.trials import StudyError
+    from vpopt.study.run import run_study  # heavy imports only once the file is valid
+    from vpopt.study.trials import StudyError
 
     try:
         result = run_study(config, progress=not args.no_progress)

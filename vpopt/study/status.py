@@ -26,7 +26,7 @@ from collections import defaultdict
 from pathlib import Path
 from typing import Any
 
-from vpopt.search.config import load_study
+from vpopt.study.config import load_study
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -96,7 +96,7 @@ def _search_left(trials: int, records: list[Any], config: Any) -> str:
 
     if not records:
         return ""
-    from vpopt.search.confirm import _batch_size
+    from vpopt.decision.confirm import _batch_size
 
     per_trial = math.ceil(config.seeds_per_trial / _batch_size(config))
     hours = trials * per_trial * statistics.median(map(compute_seconds, records)) / 3600
@@ -106,7 +106,7 @@ def _search_left(trials: int, records: list[Any], config: Any) -> str:
 def compute_lines(study: Any) -> list[str]:
     """Runs and compute seconds by stage, as ``runs.csv``'s ``compute_s`` sums them."""
     from vpopt.experiment.records import compute_seconds
-    from vpopt.search.tables import iter_runs
+    from vpopt.study.tables import iter_runs
 
     runs: dict[str, list[float]] = defaultdict(list)
     for item in iter_runs(study, screen=True):
@@ -122,7 +122,7 @@ def compute_lines(study: Any) -> list[str]:
 def screen_lines(study: Any, config: Any) -> list[str]:
     if not config.fidelities.enabled:
         return []
-    from vpopt.search.screen import load_table
+    from vpopt.study.screen import load_table
 
     table = load_table(study, config)
     want = len(table.points) * len(table.seeds)
@@ -135,10 +135,10 @@ def contestants(study: Any, seeds: list[int]
     """The race's contestants from the stored confirm runs: ``(label, viewpoint)``
     (baseline last), each one's score prefix on ``seeds`` over every stored run (search
     runs included, as the race reuses them), and every stored record."""
+    from vpopt.decision.confirm import _known_runs
+    from vpopt.decision.race import _prefix
     from vpopt.scene.viewpoint import Viewpoint
-    from vpopt.search.confirm import _known_runs
-    from vpopt.search.race import _prefix
-    from vpopt.search.tables import iter_runs
+    from vpopt.study.tables import iter_runs
 
     known = _known_runs(study)  # the race's own lookup, search runs included
     where: dict[str, Any] = {}
@@ -153,8 +153,8 @@ def contestants(study: Any, seeds: list[int]
 def race_lines(study: Any, config: Any) -> list[str]:
     """The select race as it stands (see the module docstring)."""
     from vpopt import stats
-    from vpopt.search.race import resolve_delta
-    from vpopt.search.tables import SEEDS_ATTR
+    from vpopt.decision.race import resolve_delta
+    from vpopt.study.tables import SEEDS_ATTR
 
     cfg = config.confirm
     seeds = list(study.user_attrs.get(SEEDS_ATTR) or config.seed_list())[:cfg.max_seeds]
@@ -206,7 +206,7 @@ def _at_most(sel: Any, table: list[list[float]], records: list[Any], config: Any
     seconds = sorted(compute_seconds(r) for r in records)
     if not runs or not seconds:
         return text
-    from vpopt.search.confirm import _batch_size
+    from vpopt.decision.confirm import _batch_size
 
     hours = math.ceil(runs / _batch_size(config)) * statistics.median(seconds) / 3600
     return text + f" ({runs} more runs, about {hours:.1f} h at the median run's time)"
