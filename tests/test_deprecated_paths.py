@@ -14,8 +14,8 @@ import pytest
 MOVED = [
     ("vpopt.search.confirm", "confirm_runs", "vpopt.decision.confirm"),
     ("vpopt.search.confirm", "store_batch", "vpopt.decision.confirm"),
-    ("vpopt.search.confirm", "finalize", "vpopt.study.finish"),
-    ("vpopt.search.confirm", "provenance", "vpopt.study.finish"),
+    ("vpopt.search.confirm", "finalize", "vpopt.study.run"),
+    ("vpopt.search.confirm", "provenance", "vpopt.study.run"),
     ("vpopt.search.race", "run_race", "vpopt.decision.race"),
     ("vpopt.search.decide", "decide", "vpopt.decision.decide"),
     ("vpopt.search.decide", "as_good_as_best", "vpopt.decision.decide"),

@@ -58,9 +58,9 @@ def test_no_module_imports_a_package_above_it(package):
 
 
 def test_the_reader_sees_an_arrow_where_there_is_one():
-    """The study runs the decision: its ``finish`` imports it, and the reader says so."""
-    finish = {module for _, module in imported(ROOT / "vpopt" / "study" / "finish.py")}
-    assert "vpopt.decision.confirm.conclude" in finish
+    """The study runs the decision: ``run`` imports it, and the reader says so."""
+    run = {module for _, module in imported(ROOT / "vpopt" / "study" / "run.py")}
+    assert "vpopt.decision.confirm.conclude" in run
     assert _breaks("vpopt.study.config", NEVER["decision"])
     assert not _breaks("vpopt.studying", NEVER["decision"])
 

@@ -22,7 +22,7 @@
 5. Map the worse region (:mod:`vpopt.decision.map_checks`).
 
 :func:`conclude` returns all of it as a dict; the study adds its provenance and writes
-it as ``reports/<study>/best.json`` (:func:`vpopt.study.finish.finalize`).
+it as ``reports/<study>/best.json`` (:func:`vpopt.study.run.finalize`).
 """
 
 from __future__ import annotations

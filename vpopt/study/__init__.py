@@ -9,12 +9,12 @@ Modules:
 
 - :mod:`~vpopt.study.config`: the study file (``StudyConfig``, ``load_study``), made of the
   search's tables, the decision's ``[confirm]`` and its own.
-- :mod:`~vpopt.study.run`: ``run_study(config) -> StudyResult``, the order of the work.
+- :mod:`~vpopt.study.run`: ``run_study(config) -> StudyResult``, the order of the work,
+  and ``finalize``: the decision with the study's provenance, as ``best.json``.
 - :mod:`~vpopt.study.trials`, :mod:`~vpopt.study.concurrent` (several trials at once): the
   trial loop.
 - :mod:`~vpopt.study.screen` (with :mod:`~vpopt.study.fidelity_checks`): a multi-fidelity
   study's screen stage.
-- :mod:`~vpopt.study.finish`: ``best.json``, the decision with the study's provenance.
 - :mod:`~vpopt.study.tables`: ``runs.csv`` and ``curves.csv`` from the storage.
 - :mod:`~vpopt.study.cli` and :mod:`~vpopt.study.status`: ``vpopt study`` and
   ``vpopt status``.

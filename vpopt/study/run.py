@@ -12,7 +12,10 @@ Order of work, so that a bad input never touches an existing study:
 4. run trials until the study holds ``n_trials`` COMPLETE ones (old ones count, so
    re-running the same command resumes; see :mod:`vpopt.study.trials`);
 5. regenerate ``runs.csv``/``curves.csv`` from the storage (also after Ctrl-C), and, when
-   no trial is still running elsewhere, recommend, confirm and write ``best.json``.
+   no trial is still running elsewhere, :func:`finalize`: the deciding stage on the
+   complete trials (:func:`vpopt.decision.confirm.conclude`: recommend, confirm, decide,
+   map the worse region) with what only the study knows (its luckiest trial, a
+   multi-fidelity study's rungs, the provenance), written atomically as ``best.json``.
 
 Every run of it computes where ``[compute]`` says (:mod:`vpopt.experiment.compute`: loky
 here, or a Dask cluster, connected before the storage opens so that a wrong scheduler
@@ -26,8 +29,10 @@ the screen as the GP's prior mean (:mod:`vpopt.search.prior`).
 
 from __future__ import annotations
 
+import datetime as dt
 import json
 import logging
+import sys
 import warnings
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -36,11 +41,21 @@ from typing import Any
 import optuna
 from optuna.trial import TrialState
 
+from vpopt.atomic import write_json_atomic
+from vpopt.decision.confirm import conclude
 from vpopt.experiment import compute
+from vpopt.experiment.runner import machine_info
+from vpopt.masking import scrub
+from vpopt.objective.result import package_versions
 from vpopt.search.factory import make_sampler
-from vpopt.search.storage import StorageHandle, open_storage, recover_dead_trials
+from vpopt.search.storage import (
+    StorageHandle,
+    complete_trials,
+    open_storage,
+    recover_dead_trials,
+    worker_info,
+)
 from vpopt.study.config import StudyConfig
-from vpopt.study.finish import finalize
 from vpopt.study.tables import SEEDS_ATTR, write_tables
 from vpopt.study.trials import TrialLoop
 
@@ -132,6 +147,44 @@ def _counts(study: optuna.Study) -> dict[TrialState, int]:
     for t in study.get_trials(deepcopy=False):
         out[t.state] += 1
     return out
+
+
+def provenance(config: StudyConfig, study: optuna.Study, storage_url: str) -> dict[str, Any]:
+    states = [t.state for t in study.get_trials(deepcopy=False)]
+    return scrub({  # no password of any URL (file, flags, storage, scheduler) recorded
+        "study": config.name, "study_file": config.source_text,
+        "study_file_path": config.source_path, "storage": storage_url,
+        "config": config.to_dict(), "seeds": study.user_attrs.get(SEEDS_ATTR),
+        "budget": config.budget.to_dict(), "sampler": config.sampler.name,
+        "n_trials_requested": config.n_trials,
+        "n_complete": states.count(TrialState.COMPLETE),
+        "n_failed": states.count(TrialState.FAIL), "versions": package_versions(),
+        "date": dt.datetime.now(dt.UTC).isoformat(timespec="seconds"),
+        "worker": worker_info(), "machine": machine_info(), "argv": sys.argv,
+    })
+
+
+def finalize(study: optuna.Study, config: StudyConfig, storage_url: str,
+             seeds: list[int], *, progress: bool = False, screen: Any = None,
+             prior: Any = None) -> dict[str, Any]:
+    """Decide, and write ``best.json``; the report as a dict. ``screen`` (the
+    :class:`~vpopt.study.screen.ScreenTable`) and ``prior``: a multi-fidelity study's."""
+    fitted = complete_trials(study, config.search.zone())
+    points, values, trials = fitted
+    report = conclude(study, config, fitted, seeds, progress=progress, prior=prior,
+                      screen=None if screen is None else screen.points)
+    best = max(trials, key=lambda t: t.value)
+    report["best_trial"] = {"number": best.number, "value": best.value,
+                            "viewpoint": best.user_attrs.get("viewpoint"),
+                            "note": "the luckiest trial, for reference; not the answer"}
+    if screen is not None and prior is not None:
+        from vpopt.study.screen import fidelity_record  # only multi-fidelity studies
+
+        report["fidelities"] = fidelity_record(study, config, screen, prior, points, values,
+                                               trials)
+    report["provenance"] = provenance(config, study, storage_url)
+    write_json_atomic(config.report_dir / "best.json", report)
+    return report
 
 
 def run_study(config: StudyConfig, *, progress: bool = True) -> StudyResult:
