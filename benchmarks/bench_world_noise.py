@@ -59,8 +59,13 @@ def cpu_folder(model: str) -> str:
 
 
 #: the sweep's candidate world models: ``standard`` with these fields changed (its
-#: controller unchanged); a preset's name works too
-CANDIDATES: dict[str, dict] = {}
+#: controller unchanged); a preset's name works too. ``vae8-b16``: the VAE is where the
+#: noise is (the split's MDN-RNN part is small), so train it twice as long at
+#: ``standard``'s batch and learning rate, on the fast kernels (1.73x the images/s at
+#: batch 16, docs/signal.md), with no batch ramp (the ramp's VAE collapsed 5 times).
+CANDIDATES: dict[str, dict] = {
+    "vae8-b16": {"vae_epochs": 8, "vae_kernels": "fast"},
+}
 
 
 def budget_for(label: str) -> Budget:
