@@ -60,7 +60,12 @@ def proposal_index(trials: Sequence[FrozenTrial], trial: FrozenTrial) -> int:
     ``failed_trial`` system attribute) among ``trials`` numbered before it: the index of
     the proposal an uninterrupted study would have made with this trial. Unique across
     workers, since a retry carries its failed trial's parameters and asks the sampler
-    nothing."""
+    nothing. A retry takes the index of the trial it retries (``failed_trial`` names the
+    first of a chain): one killed before its parameters were set asks the sampler again,
+    and must get the proposal the killed one would have had, not the next new trial's."""
+    root = trial.system_attrs.get("failed_trial")
+    if root is not None:
+        trial = next((t for t in trials if t.number == root), trial)
     retries = sum(t.number < trial.number and "failed_trial" in t.system_attrs
                   for t in trials)
     return trial.number - retries
