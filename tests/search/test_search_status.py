@@ -119,3 +119,12 @@ def test_a_reader_that_leaves_early_ends_it_quietly():
     proc.stdout.close()  # before it writes a line
     _, err = proc.communicate(timeout=120)
     assert proc.returncode == 141 and b"error" not in err
+
+
+def test_it_counts_against_the_trials_the_latest_study_asked_for(tmp_path, capsys):
+    path = write_study(tmp_path, **{**RACE, "n_trials": 2, "confirm__n_candidates": 0})
+    run_study(load_study(path, {"n_trials": 3}), progress=False)  # vpopt study --n-trials 3
+    rc, out = _status(capsys, path)
+    line = next(x for x in out.splitlines() if x.startswith("trials:"))
+    assert rc == 0 and line.startswith("trials: 3/3 complete")
+    assert "the latest vpopt study asked for 3; the file says 2" in line

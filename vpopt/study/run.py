@@ -56,7 +56,7 @@ from vpopt.search.storage import (
     worker_info,
 )
 from vpopt.study.config import StudyConfig
-from vpopt.study.tables import SEEDS_ATTR, write_tables
+from vpopt.study.tables import SEEDS_ATTR, TARGET_ATTR, write_tables
 from vpopt.study.trials import TrialLoop
 
 IDENTITY_ATTR = "vpopt_identity"
@@ -212,6 +212,8 @@ def _run(config: StudyConfig, handle: StorageHandle, sampler: optuna.samplers.Ba
          progress: bool) -> StudyResult:
     study, created = _open_study(config, handle, sampler)
     _check_identity(study, config)
+    if study.user_attrs.get(TARGET_ATTR) != config.n_trials:
+        study.set_user_attr(TARGET_ATTR, config.n_trials)
     screen = prior = None
     if config.fidelities.enabled:
         from vpopt.study import screen as screen_stage

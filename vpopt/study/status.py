@@ -63,17 +63,28 @@ def _load(config: Any, url: str) -> Any:
                          ) from None
 
 
+def target_trials(study: Any, config: Any) -> int:
+    """The COMPLETE trials the study aims for: what the latest ``vpopt study`` stored
+    (its ``--n-trials``, else the file's), or the file's for a study that stored none."""
+    from vpopt.study.tables import TARGET_ATTR
+
+    return int(study.user_attrs.get(TARGET_ATTR, config.n_trials))
+
+
 def trial_lines(study: Any, config: Any) -> list[str]:
     from optuna.trial import TrialState
 
     trials = study.get_trials(deepcopy=False)
     count = {s: sum(t.state == s for t in trials) for s in TrialState}
-    line = (f"trials: {count[TrialState.COMPLETE]}/{config.n_trials} complete, "
+    target = target_trials(study, config)
+    line = (f"trials: {count[TrialState.COMPLETE]}/{target} complete, "
             f"{count[TrialState.RUNNING]} running, {count[TrialState.FAIL]} failed")
     if count[TrialState.WAITING]:
         line += f", {count[TrialState.WAITING]} queued"
+    if target != config.n_trials:
+        line += f" (the latest vpopt study asked for {target}; the file says {config.n_trials})"
     done = [t for t in trials if t.state == TrialState.COMPLETE]
-    left = config.n_trials - len(done)
+    left = target - len(done)
     if left > 0:
         line += _search_left(left, [r for t in done for r in t.user_attrs.get("runs", [])],
                              config)

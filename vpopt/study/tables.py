@@ -34,6 +34,9 @@ if TYPE_CHECKING:  # Optuna is imported where a study is read
 
 SCREEN_PREFIX = "vpopt_screen:"
 SEEDS_ATTR = "vpopt_seeds"
+#: the COMPLETE trials the latest ``vpopt study`` aims for (``--n-trials`` may raise the
+#: file's ``n_trials``): what ``vpopt status`` counts against
+TARGET_ATTR = "vpopt_n_trials"
 
 
 def screen_key(point: int, seed: int) -> str:
