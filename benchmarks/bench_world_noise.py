@@ -170,13 +170,17 @@ def load(label: str, nodes: list[tuple]) -> tuple[np.ndarray, list[dict]]:
 
 
 def split_table(rng: np.random.Generator) -> tuple[str, dict]:
-    y, recs = load("standard", list(ns.NODES))
+    # the whole design, or the one before s2 where that covers more views
+    full, early = load("standard", list(ns.NODES)), load("standard", list(ns.NODES[:-1]))
+    y, recs = full if full[0].shape[0] >= early[0].shape[0] else early
+    nodes = ns.NODES[:y.shape[1]]
     if y.shape[0] < 2:
         return "split: fewer than two views finished\n", {}
     comp, ci = ns.split_components(y), ns.split_intervals(y, rng)
     lines = [f"Where `standard`'s world-model noise comes from, at G = 0 (the reward-model "
-             f"start): {y.shape[0]} views x {len(ns.NODES)} world models (staggered nested "
-             f"design, `vpopt.objective.noise_split`)", "",
+             f"start): {y.shape[0]} views x {len(nodes)} world models (staggered nested "
+             f"design{'' if len(nodes) == len(ns.NODES) else ', before s2'}, "
+             "`vpopt.objective.noise_split`)", "",
              "| part | variance [95% CI] | share of the within-view variance [95% CI] |",
              "|---|---|---|"]
     names = {"data": "rollouts (which episodes were collected)",
@@ -187,15 +191,18 @@ def split_table(rng: np.random.Generator) -> tuple[str, dict]:
         lines.append(f"| {names[p]} | {comp[f'var_{p}']:.2f} [{v[0]:.2f}, {v[1]:.2f}] | "
                      f"{comp[f'share_{p}']:.2f} [{s[0]:.2f}, {s[1]:.2f}] |")
     w = ci["var_within"]
-    lines.append(f"| all (plain world models s0, s1, s2) | {comp['var_within']:.2f} "
+    plain = ", ".join(ns.node_label(n) for n in nodes if not n[1])
+    lines.append(f"| all (plain world models {plain}) | {comp['var_within']:.2f} "
                  f"[{w[0]:.2f}, {w[1]:.2f}] | 1 |")
-    lines += ["", "Per view (columns: " + ", ".join(ns.node_label(n) for n in ns.NODES) + "):",
+    lines += ["", "Per view (columns: " + ", ".join(ns.node_label(n) for n in nodes) + "):",
               ""] + [f"- {v[0]}: " + ", ".join(f"{x:.2f}" for x in row)
                      for v, row in zip([v for v in ns.DESIGN_VIEWS
-                                        if cell_path("standard", v[0], "s0").exists()], y,
+                                        if all(cell_path("standard", v[0], ns.node_label(n))
+                                               .exists() for n in nodes)], y,
                                        strict=False)]
     return "\n".join(lines) + "\n" + machines(recs), {"components": comp, "intervals": ci,
-                                                      "views": int(y.shape[0])}
+                                                      "views": int(y.shape[0]),
+                                                      "world_models_a_view": len(nodes)}
 
 
 def machines(recs: list[dict]) -> str:

@@ -79,9 +79,22 @@ def test_split_intervals_cover_at_eight_views():
     assert all(h / n >= 0.86 for h in hits.values()), hits
 
 
+def test_the_split_before_s2_recovers_known_components_and_covers():
+    y = ns.simulate(np.random.default_rng(1), 100_000, 3.0, 4.0, 1.0)[:, :4]
+    comp = ns.split_components(y)
+    assert comp["var_data"] == pytest.approx(3.0, rel=0.06)
+    assert comp["var_vae"] == pytest.approx(4.0, rel=0.05)
+    assert comp["var_within"] == pytest.approx(8.0, rel=0.03)
+    rng, truth, n, hits = np.random.default_rng(6), (1.0, 6.0, 0.5), 200, 0
+    for _ in range(n):
+        ci = ns.split_intervals(ns.simulate(rng, 8, *truth)[:, :4], rng, n_boot=1000)
+        hits += ci["share_vae"][0] <= 6.0 / 7.5 <= ci["share_vae"][1]
+    assert hits / n >= 0.85, hits  # nominal 95%
+
+
 def test_the_split_refuses_a_wrong_layout():
     with pytest.raises(ValueError, match=r"\(views, 5\)"):
-        ns.split_components(np.zeros((8, 4)))
+        ns.split_components(np.zeros((8, 3)))
     with pytest.raises(ValueError, match="finite"):
         ns.split_components(np.full((8, 5), np.nan))
 

@@ -31,7 +31,9 @@ beside it::
 
 so ``s2_m = mean(c_m^2) / 2``, ``s2_u = (mean(c_u^2) - 1.5 s2_m) / 2``, ``s2_d = s2_W -
 s2_u - s2_m``; each part's share of the within-view variance is its estimate (clipped
-at 0) over their sum. Intervals (``split_intervals``): a parametric bootstrap from an
+at 0) over their sum. The design before its last column (``y (V, 4)``: no s2 yet) is
+estimated the same way, ``s2_W`` then from s0 and s1 alone (one degree of freedom a
+view instead of two). Intervals (``split_intervals``): a parametric bootstrap from an
 explicit ``numpy.random.Generator``; their coverage on simulated designs is tested.
 """
 
@@ -56,9 +58,11 @@ def node_label(node: tuple[int, dict[str, int]]) -> str:
 
 def _checked(y: Any) -> np.ndarray:
     y = np.asarray(y, dtype=float)
-    if y.ndim != 2 or y.shape[1] != len(NODES) or y.shape[0] < 2 or not np.isfinite(y).all():
-        raise ValueError(f"need a finite (views, {len(NODES)}) array with >= 2 views (columns "
-                         f"in NODES' order), got shape {y.shape}")
+    if y.ndim != 2 or y.shape[1] not in (len(NODES) - 1, len(NODES)) or y.shape[0] < 2 \
+            or not np.isfinite(y).all():
+        raise ValueError(f"need a finite (views, {len(NODES)}) array (or (views, "
+                         f"{len(NODES) - 1}) before s2) with >= 2 views (columns in NODES' "
+                         f"order), got shape {y.shape}")
     return y
 
 
@@ -66,7 +70,8 @@ def _components(y: np.ndarray) -> dict[str, np.ndarray]:
     """The estimates of designs ``(..., V, 5)``, vectorised over the leading axes."""
     var_m = np.mean((y[..., 1] - y[..., 0]) ** 2, axis=-1) / 2
     var_u = (np.mean((y[..., 2] - (y[..., 0] + y[..., 1]) / 2) ** 2, axis=-1) - 1.5 * var_m) / 2
-    var_w = np.mean(np.var(y[..., [0, 3, 4]], axis=-1, ddof=1), axis=-1)
+    plain = [0, 3, 4][:y.shape[-1] - 2]  # s0, s1 (and s2 once it is there)
+    var_w = np.mean(np.var(y[..., plain], axis=-1, ddof=1), axis=-1)
     comp = {"data": var_w - var_u - var_m, "vae": var_u, "mdrnn": var_m}
     total = sum(np.maximum(v, 0.0) for v in comp.values())
     out = {f"var_{k}": v for k, v in comp.items()}
@@ -79,8 +84,8 @@ def _components(y: np.ndarray) -> dict[str, np.ndarray]:
 
 def split_components(y: Any) -> dict[str, float]:
     """``{"var_data", "var_vae", "var_mdrnn", "var_within", "share_data", ...}`` of a
-    ``(V, 5)`` design (module doc); ``var_within`` is the pooled within-view variance of
-    the plain world models (columns 0, 3, 4)."""
+    ``(V, 5)`` design, or ``(V, 4)`` before s2 (module doc); ``var_within`` is the pooled
+    within-view variance of the plain world models (columns 0, 3 and 4)."""
     return {k: float(v) for k, v in _components(_checked(y)).items()}
 
 
@@ -95,7 +100,8 @@ def split_intervals(y: Any, rng: np.random.Generator, n_boot: int = 4000,
     y = _checked(y)
     comp = split_components(y)
     var = [max(comp[f"var_{p}"], 0.0) for p in PARTS]
-    draws = _components(simulate(rng, y.shape[0], *var, view_sd=0.0, n=n_boot))
+    draws = _components(simulate(rng, y.shape[0], *var, view_sd=0.0, n=n_boot)
+                        [..., :y.shape[1]])
     lo, hi = 100 * (1 - level) / 2, 100 * (1 + level) / 2
     return {k: [float(np.nanpercentile(v, lo)), float(np.nanpercentile(v, hi))]
             for k, v in draws.items()}
