@@ -160,8 +160,11 @@ def loss_per_image(data: dict, tr: np.ndarray, ho: np.ndarray, args: argparse.Na
     epochs = get_budget("decision").vae_epochs
     settings = {"standard (reference kernels, batch 16)": get_budget(
         "standard", vae_epochs=epochs, lr_patience=9, stop_patience=9),
-        "decision (fast kernels, batch 16 then 128)": get_budget(
-            "decision", lr_patience=9, stop_patience=9)}
+        "decision (fast kernels, batch 16)": get_budget(
+            "decision", lr_patience=9, stop_patience=9),
+        "decision's first definition (fast kernels, batch 16, then 128 at lr 0.003 from "
+        "epoch 3)": get_budget("standard", vae_epochs=epochs, lr_patience=9, stop_patience=9,
+                               vae_kernels="fast", vae_ramp_epoch=3)}
     if args.large_batch:  # docs/signal.md's first table (lr halved after 3 bad epochs)
         first = {"vae_epochs": epochs, "lr_patience": 3, "stop_patience": 9}
         settings["standard's settings, lr halved after 3 bad epochs"] = get_budget(
@@ -170,7 +173,7 @@ def loss_per_image(data: dict, tr: np.ndarray, ho: np.ndarray, args: argparse.Na
             settings[f"fast kernels, batch {batch} throughout, lr {lr:g}"] = get_budget(
                 "standard", **first, vae_batch=batch, vae_lr=lr, vae_kernels="fast")
         settings["fast kernels, batch 16 for 2 epochs, then 128 at lr 0.003"] = get_budget(
-            "decision", **first)
+            "standard", **first, vae_kernels="fast", vae_ramp_epoch=3)
     frames = data["frames"]
     n = flat_frames(frames[tr]).shape[0]
     print(f"\nHeld-out loss per image seen: {n} training frames an epoch, "

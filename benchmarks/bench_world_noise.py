@@ -59,12 +59,11 @@ def cpu_folder(model: str) -> str:
 
 
 #: the sweep's candidate world models: ``standard`` with these fields changed (its
-#: controller unchanged); a preset's name works too. ``vae8-b16``: the VAE is where the
-#: noise is (the split's MDN-RNN part is small), so train it twice as long at
-#: ``standard``'s batch and learning rate, on the fast kernels (1.73x the images/s at
-#: batch 16, docs/signal.md), with no batch ramp (the ramp's VAE collapsed 5 times).
+#: controller unchanged); a preset's name works too. ``decision-ramp`` is the ``decision``
+#: preset's first definition (a batch ramp to 128 at lr 3e-3 from epoch 3), whose cells on
+#: the Xeon keep their label; today's ``decision`` was the candidate ``vae8-b16``.
 CANDIDATES: dict[str, dict] = {
-    "vae8-b16": {"vae_epochs": 8, "vae_kernels": "fast"},
+    "decision-ramp": {"vae_epochs": 8, "vae_kernels": "fast", "vae_ramp_epoch": 3},
 }
 
 
@@ -133,14 +132,20 @@ def todo_cells(args: argparse.Namespace) -> list[tuple]:
 
 def finished(path: Path, budget: Budget) -> bool:
     """Whether ``path`` holds this budget's cell. A cell of another budget under the same
-    name (a preset whose numbers changed) is refused, never silently reused."""
+    name (a preset whose numbers changed) is refused, never silently reused; one of the
+    same numbers under another name (a candidate since promoted) is this budget's."""
     if not path.exists():
         return False
     recorded = json.loads(path.read_text())["budget"]
-    if recorded != budget.to_dict():
+    # the numbers, not the label: a candidate promoted to a preset keeps its cells
+    if _numbers(recorded) != _numbers(budget.to_dict()):
         raise SystemExit(f"{path} was computed with another {budget.name!r} budget than "
                          f"today's; move it aside (a changed preset needs new cells)")
     return True
+
+
+def _numbers(budget: dict) -> dict:
+    return {k: v for k, v in budget.items() if k != "name"}
 
 
 def run_cells(args: argparse.Namespace) -> None:

@@ -106,8 +106,9 @@ def test_node_labels_name_the_variant():
 def test_the_decision_budget_is_standard_with_another_vae():
     standard, decision = asdict(get_budget("standard")), asdict(get_budget("decision"))
     differ = {k for k, v in decision.items() if standard[k] != v}
-    assert differ == {"name", "vae_epochs", "vae_kernels", "vae_ramp_epoch"}
-    assert (decision["vae_ramp_batch"], decision["vae_ramp_lr"]) == (128, 3e-3)
+    assert differ == {"name", "vae_epochs", "vae_kernels"}
+    assert (decision["vae_epochs"], decision["vae_kernels"], decision["vae_ramp_epoch"]) == \
+        (8, "fast", 0)  # twice standard's epochs, at its batch and learning rate, no ramp
     RunSpec(budget=get_budget("decision"))  # its batches fit its data
 
 

@@ -275,17 +275,17 @@ PRESETS: dict[str, Budget] = {
                        mdrnn_epochs=5, lr_patience=2, stop_patience=4, generations=60,
                        popsize=8, checkpoint_every=10, controller_init="reward_model"),
     # Built for decisions (issue 31): standard's rollouts, MDN-RNN and controller, and a
-    # VAE that sees twice the images in standard's VAE seconds: the fast kernels, batch 16
-    # for two epochs (until it leaves the mean image, which takes steps, not images), then
-    # batch 128 at lr 3e-3 for six more. On one view's rollouts it ended at held-out loss
-    # 66.0 against standard's 80.9, in 167 against 201 CPU s (benchmarks/
-    # bench_training.py --loss-only, Xeon with AMX); whether it is less noisy
-    # is what benchmarks/bench_world_noise.py measures (docs/fidelity.md).
+    # VAE trained twice as long (8 epochs at standard's batch 16 and lr) on the fast
+    # kernels (1.73x the images/s at batch 16, the same numbers to rounding). On the AMD
+    # EPYC at 8 views x 2 world models, G = 0: within-view variance 0.74 against
+    # standard's 3.72 on the very same rollouts, 264 against 201 CPU s a world model, so
+    # price 0.26 [0.07, 0.74] (benchmarks/bench_world_noise.py, docs/fidelity.md). The
+    # first definition (a batch ramp to 128 at lr 3e-3 from epoch 3) was not less noisy
+    # and its VAE collapsed 5 times in 16: docs/changelog.md.
     "decision": Budget(name="decision", rollouts=100, vae_epochs=8, vae_batch=16,
                        mdrnn_epochs=5, lr_patience=2, stop_patience=4, generations=60,
                        popsize=8, checkpoint_every=10, controller_init="reward_model",
-                       vae_kernels="fast", vae_ramp_epoch=3, vae_ramp_batch=128,
-                       vae_ramp_lr=3e-3),
+                       vae_kernels="fast"),
     "smoke": Budget(name="smoke", rollouts=8, vae_epochs=1, mdrnn_epochs=1, vae_batch=32,
                     mdrnn_batch=4, generations=6, popsize=4, eval_every=2,
                     checkpoint_every=2, check_collapse=False),
