@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 from dataclasses import asdict
 from pathlib import Path
 
@@ -136,3 +137,35 @@ def test_variant_world_models_share_what_they_should(tmp_path):
     assert len({d["mdrnn"] for d in digests.values()}) == 3
     again = run({"mdrnn": 1})  # finished: found, not recomputed
     assert again.cached and again.score == results["mdrnn"].score
+
+
+CELLS = Path(__file__).resolve().parents[2] / "benchmarks" / "fidelity-results" / "world-noise"
+
+
+def _scores(cpu: str, budget: str, nodes: list[str]) -> np.ndarray:
+    return np.array([[json.loads((CELLS / cpu / budget / f"{v[0]}_{n}.json").read_text())
+                      ["score"] for n in nodes] for v in ns.DESIGN_VIEWS])
+
+
+def test_the_committed_split_is_the_one_the_docs_report():
+    y = _scores("amd-epyc", "standard", [ns.node_label(n) for n in ns.NODES])
+    comp = ns.split_components(y)
+    assert (round(comp["var_data"], 2), round(comp["var_vae"], 2),
+            round(comp["var_mdrnn"], 2), round(comp["var_within"], 2)) == (2.55, 0.99, 0.37, 3.92)
+
+
+def test_the_committed_decision_cells_share_standards_rollouts():
+    pairs = {b: _scores("amd-epyc", b, ["s0", "s1"]) for b in ("standard", "decision")}
+    within = {b: float(np.mean(np.var(y, axis=1, ddof=1))) for b, y in pairs.items()}
+    assert (round(within["standard"], 2), round(within["decision"], 2)) == (3.72, 0.74)
+    three = {b: _scores("amd-epyc", b, ["s0", "s1", "s2"]) for b in ("standard", "decision")}
+    within = {b: np.var(y, axis=1, ddof=1) for b, y in three.items()}
+    assert (round(within["standard"].mean(), 2), round(within["decision"].mean(), 2)) == \
+        (3.92, 4.27)  # one image-blind decision world model (steep s2) is 3.7 of it
+    steep = [v[0] for v in ns.DESIGN_VIEWS].index("steep")
+    assert round(within["decision"][steep] / len(ns.DESIGN_VIEWS), 1) == 3.7
+    for v in ns.DESIGN_VIEWS:  # the same seeds (hence rollouts), another budget
+        recs = [json.loads((CELLS / "amd-epyc" / b / f"{v[0]}_s0.json").read_text())
+                for b in ("standard", "decision")]
+        assert recs[0]["seed"] == recs[1]["seed"]
+        assert recs[1]["budget"]["vae_epochs"] == 8 and recs[1]["cpu"] == "AMD EPYC"

@@ -277,11 +277,12 @@ PRESETS: dict[str, Budget] = {
     # Built for decisions (issue 31): standard's rollouts, MDN-RNN and controller, and a
     # VAE trained twice as long (8 epochs at standard's batch 16 and lr) on the fast
     # kernels (1.73x the images/s at batch 16, the same numbers to rounding). On the AMD
-    # EPYC at 8 views x 2 world models, G = 0: within-view variance 0.74 against
-    # standard's 3.72 on the very same rollouts, 264 against 201 CPU s a world model, so
-    # price 0.26 [0.07, 0.74] (benchmarks/bench_world_noise.py, docs/fidelity.md). The
-    # first definition (a batch ramp to 128 at lr 3e-3 from epoch 3) was not less noisy
-    # and its VAE collapsed 5 times in 16: docs/changelog.md.
+    # EPYC at 8 views x 3 world models, G = 0: a higher score at every view, 23 of 24
+    # world models close to their view's others and one image-blind, so within-view
+    # variance 4.27 against standard's 3.92 at 1.37x the CPU seconds: price 1.50
+    # [0.15, 3.16], not yet cheaper (benchmarks/bench_world_noise.py, docs/fidelity.md).
+    # The first definition (a batch ramp to 128 at lr 3e-3 from epoch 3) was not less
+    # noisy and its VAE collapsed 5 times in 16: docs/changelog.md.
     "decision": Budget(name="decision", rollouts=100, vae_epochs=8, vae_batch=16,
                        mdrnn_epochs=5, lr_patience=2, stop_patience=4, generations=60,
                        popsize=8, checkpoint_every=10, controller_init="reward_model",
