@@ -185,19 +185,19 @@ def exact_pairs(x, y) -> TestResult | None:
                       0.0 if abs(mean) > ulps else 1.0)
 
 
-def _exact_note(x, y) -> str:
+def _exact_note(x, y, exact: TestResult) -> str:
     d, n = float(np.mean(x - y)), int(x.size)
     return (f"every seed's difference is exactly {d:+.4g}: the seeds' noise cancels in the "
             f"pairs, so the difference is exact (p is the paired test's limit at zero "
             f"spread; an exact sign test on these {n} seeds would give "
-            f"p = {min(1.0, 2.0 * 0.5 ** n) if exact_pairs(x, y).statistic else 1.0:.3g})")
+            f"p = {min(1.0, 2.0 * 0.5 ** n) if exact.statistic else 1.0:.3g})")
 
 
 def _power_fields(test, x, y, diff, alpha, power_target):
     """``(power, min_detectable_difference, note)`` for the comparison's design."""
     exact = exact_pairs(x, y) if test in PAIRED_TESTS else None
     if exact is not None:
-        return (1.0 if exact.statistic else 0.0), 0.0, _exact_note(x, y)
+        return (1.0 if exact.statistic else 0.0), 0.0, _exact_note(x, y, exact)
     if test in PAIRED_TESTS:
         d = x - y
         sd = float(d.std(ddof=1))  # > 0: exact_pairs took constant differences
