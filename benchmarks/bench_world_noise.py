@@ -64,7 +64,14 @@ def cpu_folder(model: str) -> str:
 #: the Xeon keep their label; today's ``decision`` was the candidate ``vae8-b16``.
 CANDIDATES: dict[str, dict] = {
     "decision-ramp": {"vae_epochs": 8, "vae_kernels": "fast", "vae_ramp_epoch": 3},
+    # decision's world model, and a VAE whose latents miss the target retrained under the
+    # recorded rule (vpopt.objective.vae_attempts): 0.6 sits in the gap of the committed
+    # standard runs' probe accuracies (277 of 314 at 0.75 or more, 28 below 0.6)
+    "decision-probe": {"vae_epochs": 8, "vae_kernels": "fast", "probe_min_accuracy": 0.6},
 }
+#: a re-timed reference's label suffix: its world models rerun in this run, beside the
+#: candidates, for side-by-side seconds (and a check that they reproduce the committed cells)
+RETIMED = "-retimed"
 
 
 def budget_for(label: str) -> Budget:
@@ -102,6 +109,7 @@ def run_cell(budget: Budget, path: Path, view: tuple, node: tuple, seeds: list[i
               "cpu_seconds": time.process_time() - cpu0,
               "wall_seconds": time.perf_counter() - wall0, "budget": budget.to_dict(),
               "collapses": len(result.controller.get("vae_collapses", [])),
+              "probe_misses": len(result.controller.get("vae_probe_misses", [])),
               "compute": result.compute, "cpu": cpu_model(),
               "when": time.strftime("%Y-%m-%d %H:%M", time.gmtime())}
     path.parent.mkdir(parents=True, exist_ok=True)
@@ -116,11 +124,18 @@ def todo_cells(args: argparse.Namespace) -> list[tuple]:
     for text in args.budgets:
         plain = [(i, {}) for i in range(args.seeds)]
         cells += [(text, budget_for(text), v, n) for n in plain for v in ns.DESIGN_VIEWS]
+    if args.retime:
+        ref = args.budgets[0]
+        cells += [(ref + RETIMED, budget_for(ref), v, (0, {}))
+                  for v in ns.DESIGN_VIEWS[:args.retime]]
     # seed by seed across the budgets, the split's variants straight after s0 (a variant
-    # links s0's rollouts and VAE, and the nested contrasts are the split's first answer):
-    # a session that stops early leaves every budget with the same views and seeds
+    # links s0's rollouts and VAE, and the nested contrasts are the split's first answer),
+    # view by view across the budgets: a session that stops early leaves every budget with
+    # the same views and seeds, and a re-timed reference runs beside the candidates
     order = {label: i for i, label in enumerate(dict.fromkeys(c[0] for c in cells))}
-    cells.sort(key=lambda c: (c[3][0] > 0, c[3][0], bool(c[3][1]), order[c[0]]))
+    views = {v[0]: i for i, v in enumerate(ns.DESIGN_VIEWS)}
+    cells.sort(key=lambda c: (c[3][0] > 0, c[3][0], bool(c[3][1]), views[c[2][0]],
+                              order[c[0]]))
     seen, out = set(), []
     for label, budget, view, node in cells:
         key = (label, view[0], ns.node_label(node))
@@ -224,6 +239,25 @@ def resumed(rec: dict) -> bool:
     return rec["cached"] or rec["wall_seconds"] + 1.0 < sum(rec["timings"].values())
 
 
+def _when(rec: dict) -> float:
+    return time.mktime(time.strptime(rec["when"], "%Y-%m-%d %H:%M"))
+
+
+def beside(recs: list[dict], ref_recs: list[dict], hours: float = 1.0) -> list[dict]:
+    """The reference's cells computed beside ``recs`` (within their span of finishing
+    times, widened by ``hours``: the same session on the same machine), so that a price's
+    seconds are measured side by side; all of them when none is."""
+    lo, hi = min(map(_when, recs)) - 3600 * hours, max(map(_when, recs)) + 3600 * hours
+    near = [r for r in ref_recs if lo <= _when(r) <= hi]
+    return near or ref_recs
+
+
+def cpu_seconds(recs: list[dict]) -> tuple[float, float]:
+    """Median and mean CPU seconds of the cells computed whole (``resumed`` ones out)."""
+    fresh = [r["cpu_seconds"] for r in recs if not resumed(r)] or [np.nan]
+    return float(np.median(fresh)), float(np.mean(fresh))
+
+
 def budget_rows(labels: list[str], seeds: int, rng: np.random.Generator,
                 n_boot: int = 4000) -> tuple[str, list[dict]]:
     nodes = [(i, {}) for i in range(seeds)]
@@ -232,40 +266,71 @@ def budget_rows(labels: list[str], seeds: int, rng: np.random.Generator,
     if common < 2:
         return "budgets: fewer than two views finished for every budget\n", []
     ref = labels[0]
+    ref_timed = data[ref][1] + load(ref + RETIMED, [(0, {})])[1]
     rows = []
     for lab in labels:
         y, recs = data[lab][0][:common], data[lab][1][:common * seeds]
-        t = float(np.median([r["cpu_seconds"] for r in recs if not resumed(r)] or [np.nan]))
+        t, t_mean = cpu_seconds(recs)
+        near = recs if lab == ref else beside(recs, ref_timed)
         groups = {i: list(row) for i, row in enumerate(y)}
         rows.append({"budget": lab, "views": common, "world_models": int(y.size),
                      **fs.noise_cost(groups, t), "spread": fs.spread(groups),
+                     "mean_seconds": t_mean, "ref_seconds": cpu_seconds(near)[0],
+                     "ref_timed": len(near),
                      "wall_seconds": float(np.median([r["wall_seconds"] for r in recs])),
-                     "collapses": int(sum(r["collapses"] for r in recs)), "y": y})
-    base = rows[0]
+                     "collapses": int(sum(r["collapses"] for r in recs)),
+                     "probe_misses": int(sum(r.get("probe_misses", 0) for r in recs)),
+                     "y": y})
     for r in rows:
-        r["price"] = r["s2_t"] / base["s2_t"]
-        draws = []
-        for _ in range(n_boot):
-            pick = rng.integers(0, common, common)
-            s2 = np.mean(np.var(r["y"][pick], axis=1, ddof=1))
-            s2_ref = np.mean(np.var(base["y"][pick], axis=1, ddof=1))
-            draws.append(s2 * r["seconds"] / (s2_ref * base["seconds"]) if s2_ref > 0
-                         else np.nan)
-        r["price_ci"] = np.nanpercentile(draws, [2.5, 97.5]).tolist()
+        _price(r, rows[0], common, rng, n_boot)
     lines = [f"World-model budgets at G = 0 over the same {common} views x {seeds} seeds "
-             f"(price = within-view variance x CPU seconds a world model, over `{ref}`'s)",
-             "", "| budget | s2 within view | seed sd | ICC [95% CI] | CPU s a world model | "
-             "wall s | price vs " + f"`{ref}` [95% CI] | collapsed VAE attempts |",
-             "|---|---|---|---|---|---|---|---|"]
+             f"(price = within-view variance x CPU seconds a world model, over `{ref}`'s "
+             f"measured beside it)",
+             "", "| budget | s2 within view | seed sd | ICC [95% CI] | CPU s a world model "
+             f"(mean) | `{ref}`'s CPU s beside it (world models) | wall s | price vs "
+             f"`{ref}` [95% CI] | collapsed VAE attempts | probe misses |",
+             "|---|---|---|---|---|---|---|---|---|---|"]
     for r in rows:
         sp = r["spread"]
         lines.append(f"| `{r['budget']}` | {r['s2']:.2f} | {np.sqrt(r['s2']):.2f} | "
                      f"{sp['icc']:.2f} [{sp['icc_low']:.2f}, {sp['icc_high']:.2f}] | "
-                     f"{r['seconds']:.0f} | {r['wall_seconds']:.0f} | {r['price']:.2f} "
-                     f"[{r['price_ci'][0]:.2f}, {r['price_ci'][1]:.2f}] | {r['collapses']} |")
+                     f"{r['seconds']:.0f} ({r['mean_seconds']:.0f}) | {r['ref_seconds']:.0f} "
+                     f"({r['ref_timed']}) | {r['wall_seconds']:.0f} | {r['price']:.2f} "
+                     f"[{r['price_ci'][0]:.2f}, {r['price_ci'][1]:.2f}] | {r['collapses']} | "
+                     f"{r['probe_misses']} |")
     for r in rows:
         r["y"] = r["y"].tolist()
-    return "\n".join(lines) + "\n" + machines(sum((data[lab][1] for lab in labels), [])), rows
+    recs = sum((data[lab][1] for lab in labels), []) + load(ref + RETIMED, [(0, {})])[1]
+    return "\n".join(lines) + "\n" + machines(recs) + retimed_note(ref), rows
+
+
+def _price(r: dict, base: dict, common: int, rng: np.random.Generator, n_boot: int) -> None:
+    """``r``'s price against ``base`` (its variance x seconds over ``base``'s variance x
+    the reference seconds measured beside ``r``), with a 95% interval: views resampled,
+    the same views for both, so the variance ratio is paired."""
+    ratio_t = r["seconds"] / r["ref_seconds"]
+    r["price"] = r["s2"] / base["s2"] * ratio_t
+    draws = []
+    for _ in range(n_boot):
+        pick = rng.integers(0, common, common)
+        s2 = np.mean(np.var(r["y"][pick], axis=1, ddof=1))
+        s2_ref = np.mean(np.var(base["y"][pick], axis=1, ddof=1))
+        draws.append(s2 / s2_ref * ratio_t if s2_ref > 0 else np.nan)
+    r["price_ci"] = np.nanpercentile(draws, [2.5, 97.5]).tolist()
+
+
+def retimed_note(ref: str) -> str:
+    """Whether the reference's world models rerun in a later session reproduced their
+    committed scores (the same CPU model: they should, bit for bit)."""
+    again = [(view, cell_path(ref + RETIMED, view[0], "s0"), cell_path(ref, view[0], "s0"))
+             for view in ns.DESIGN_VIEWS]
+    pairs = [(json.loads(a.read_text()), json.loads(b.read_text()))
+             for _, a, b in again if a.exists() and b.exists()]
+    if not pairs:
+        return ""
+    same = sum(a["score"] == b["score"] for a, b in pairs)
+    return (f"`{ref}` re-timed: {len(pairs)} world models rerun beside the candidates; "
+            f"{same} of {len(pairs)} scores equal their committed cells' bit for bit\n")
 
 
 def cells_table(labels: list[str]) -> str:
@@ -294,6 +359,9 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--budgets", default="", help="comma-separated budgets to price "
                     "(the first is the reference)")
     ap.add_argument("--seeds", type=int, default=3, help="plain world models a view")
+    ap.add_argument("--retime", type=int, default=0, metavar="N",
+                    help="rerun the first budget's s0 world models at the first N views "
+                         "beside the others, for side-by-side seconds")
     ap.add_argument("--n-jobs", type=int, default=2)
     ap.add_argument("--runs-dir", default="runs")
     ap.add_argument("--report-only", action="store_true")

@@ -62,12 +62,15 @@ class Budget:
         default=True,
     )
     probe_min_accuracy: float = doc(
-        "fail the run if the latent probe reads the target corner below this accuracy",
+        "retrain a VAE whose latents give the target's corner (held-out latent probe, "
+        "chance 0.25) below this accuracy, as a collapsed one is; if every attempt misses, "
+        "the run keeps the latest (vpopt/objective/vae_attempts.py). 0: never",
         default=0.0,
     )
     vae_attempts: int = doc(
-        "VAE trainings a run may try: a collapsed VAE is retrained from the next derived "
-        "seed; if all collapse the run is kept, scored as image-blind, status 'collapsed'",
+        "VAE trainings a run may try: a collapsed VAE (or one whose probe missed the "
+        "target) is retrained from the next derived seed; if all collapse the run is "
+        "kept, scored as image-blind, status 'collapsed'",
         default=3,
     )
     mdrnn_reward_weight: float = doc(
@@ -176,6 +179,9 @@ class Budget:
         if self.controller_init not in CONTROLLER_INITS:
             raise ValueError(f"budget.controller_init must be one of "
                              f"{', '.join(CONTROLLER_INITS)}, got {self.controller_init!r}")
+        if not 0.0 <= self.probe_min_accuracy <= 1.0:
+            raise ValueError(f"budget.probe_min_accuracy must be in [0, 1] (an accuracy), "
+                             f"got {self.probe_min_accuracy!r}")
         if not 0.0 < self.init_ridge <= 1e6:
             raise ValueError(f"budget.init_ridge must be in (0, 1e6], got {self.init_ridge!r}")
         if self.device not in DEVICES:

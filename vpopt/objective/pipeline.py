@@ -35,7 +35,6 @@ run side by side in processes and a score does not depend on how many there are.
 
 from __future__ import annotations
 
-import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -50,11 +49,12 @@ from vpopt.objective.progress import Bars
 from vpopt.objective.references import normalise, references
 from vpopt.objective.result import RunResult, package_versions, top_quartile_mean
 from vpopt.objective.stages import STAGES
+from vpopt.objective.vae_attempts import attempt_seed as _attempt_seed  # noqa: F401
+from vpopt.objective.vae_attempts import int_seed, train_vae_attempts
 from vpopt.scene.config import SceneConfig
 from vpopt.scene.viewpoint import Viewpoint
 from vpopt.worldmodel.compute import resolved
 from vpopt.worldmodel.mdrnn import MDRNN
-from vpopt.worldmodel.train_vae import VAECollapseError
 from vpopt.worldmodel.vae import VAE
 
 _STREAMS = ("data", "split", "vae", "mdrnn", "cma")
@@ -95,11 +95,6 @@ def streams(seed: int) -> dict[str, np.random.SeedSequence]:
     return dict(zip(_STREAMS, np.random.SeedSequence(int(seed)).spawn(len(_STREAMS)), strict=True))
 
 
-def int_seed(ss: np.random.SeedSequence) -> int:
-    """A 32-bit integer seed drawn from ``ss`` (for torch and other integer-seeded code)."""
-    return int(ss.generate_state(1, np.uint32)[0])
-
-
 #: first spawn key of a variant stream: above any VAE retry's key (``_attempt_seed``)
 _VARIANT_KEY = 1000
 #: the parts of a world model that ``variant_streams`` can draw from another stream
@@ -123,14 +118,6 @@ def variant_streams(seed: int, **variant: int) -> dict[str, np.random.SeedSequen
             ss[part] = np.random.SeedSequence(base.entropy,
                                               spawn_key=(*base.spawn_key, _VARIANT_KEY + k))
     return ss
-
-
-def _attempt_seed(ss: np.random.SeedSequence, attempt: int) -> int:
-    """Attempt 0 uses ``ss`` itself; a retry ``k`` a child keyed ``(k,)``: all derived."""
-    if attempt == 0:
-        return int_seed(ss)
-    child = np.random.SeedSequence(ss.entropy, spawn_key=(*ss.spawn_key, attempt))
-    return int_seed(child)
 
 
 class WorldModelObjective(Objective):
@@ -186,30 +173,13 @@ WORLD_MODEL = WorldModelObjective()
 evaluate = WORLD_MODEL
 
 
-def _train_vae_with_retries(run_dir: Path, data: dict, train_idx: np.ndarray,
-                            held_idx: np.ndarray, budget: Budget, ss: np.random.SeedSequence,
-                            bars: Bars) -> tuple[VAE | None, dict, list[dict]]:
-    """The recorded rule for a collapsed VAE: retrain from a derived seed, at most
-    ``budget.vae_attempts`` times in all; ``(None, {}, collapses)`` if every attempt died."""
-    collapses: list[dict] = []
-    for attempt in range(budget.vae_attempts):
-        start = time.perf_counter()
-        try:
-            vae, meta = stages.vae_stage(run_dir, data, train_idx, held_idx, budget,
-                                         _attempt_seed(ss, attempt), bars)
-            return vae, meta, collapses
-        except VAECollapseError as err:  # its seconds count: a retry is part of the run's cost
-            collapses.append({"attempt": attempt, "seconds": time.perf_counter() - start,
-                              **{k: float(v) for k, v in err.stats.items()}})
-    return None, {}, collapses
-
-
 @dataclass
 class WorldModel:
     """A run's world-model stages, cached in its run directory (see the module doc).
 
     ``vae`` is ``None`` when every VAE attempt collapsed; then ``latents``, ``probe`` and
-    ``mdrnn`` are ``None`` too. Layout of ``data``: ``vpopt.objective.data``;
+    ``mdrnn`` are ``None`` too. ``collapses`` and ``misses`` are the failed VAE attempts
+    (``vpopt.objective.vae_attempts``). Layout of ``data``: ``vpopt.objective.data``;
     ``latents`` is ``(R, T, 32)``.
     """
 
@@ -224,6 +194,16 @@ class WorldModel:
     probe: dict | None = None
     mdrnn: MDRNN | None = None
     mdrnn_meta: dict = field(default_factory=dict)
+    misses: list = field(default_factory=list)
+
+    def retries(self, budget: Budget) -> dict:
+        """The failed VAE attempts as a result records them: ``vae_collapses`` always,
+        ``vae_probe_misses`` where the budget's probe can miss (a result of a budget
+        whose ``probe_min_accuracy`` is 0 keeps the bytes it had before the rule)."""
+        out: dict = {"vae_collapses": self.collapses}
+        if budget.probe_min_accuracy > 0:
+            out["vae_probe_misses"] = self.misses
+        return out
 
 
 def world_model(viewpoint: Viewpoint, seed: int, budget: Budget, scene: SceneConfig,
@@ -239,14 +219,10 @@ def world_model(viewpoint: Viewpoint, seed: int, budget: Budget, scene: SceneCon
     data, t_data = stages.data_stage(run_dir, viewpoint, scene, budget, ss["data"], bars)
     train_idx, held_idx = split_rollouts(data["corners"], budget.heldout_fraction,
                                          np.random.default_rng(ss["split"]))
-    vae, vae_meta, collapses = _train_vae_with_retries(run_dir, data, train_idx, held_idx,
-                                                       budget, ss["vae"], bars)
-    wm = WorldModel(data, t_data, train_idx, held_idx, vae, vae_meta, collapses)
-    if vae is None:
-        return wm
-    wm.latents = stages.latents(vae, data["frames"], budget)
-    wm.probe = stages.probe(wm.latents, data, train_idx, held_idx, budget)
-    if not with_mdrnn:
+    tried = train_vae_attempts(run_dir, data, train_idx, held_idx, budget, ss["vae"], bars)
+    wm = WorldModel(data, t_data, train_idx, held_idx, tried.vae, tried.meta, tried.collapses,
+                    tried.latents, tried.probe, misses=tried.misses)
+    if tried.vae is None or not with_mdrnn:
         return wm
     wm.mdrnn, wm.mdrnn_meta = stages.mdrnn_stage(run_dir, wm.latents, data, train_idx,
                                                  held_idx, budget, int_seed(ss["mdrnn"]),
@@ -265,7 +241,7 @@ def _compute(viewpoint: Viewpoint, seed: int, budget: Budget, scene: SceneConfig
     if wm.vae is None:  # every attempt collapsed: the agent sees nothing, it is image-blind
         return RunResult(score=refs["blind"], curve=[], normalised_score=0.0,
                          status="collapsed", timings={"data": wm.data_seconds},
-                         controller={"vae_collapses": wm.collapses}, **common)
+                         controller=wm.retries(budget), **common)
     state, work = stages.controller_stage(run_dir, viewpoint, scene, wm.vae, wm.mdrnn, budget,
                                           streams(seed)["cma"], bars, wm.latents, wm.data)
     score = top_quartile_mean([r for _, r in state.curve])
@@ -275,13 +251,14 @@ def _compute(viewpoint: Viewpoint, seed: int, budget: Budget, scene: SceneConfig
                  "mdrnn": wm.mdrnn_meta["seconds"], "controller": work["seconds"]},
         normalised_score=normalise(score, refs),
         checkpoints={name: str(run_dir / name) for name in STAGES[:4]},
-        controller=controller_record(budget, state, work, wm.collapses), **common,
+        controller=controller_record(budget, state, work, wm.retries(budget)), **common,
     )
 
 
-def controller_record(budget: Budget, state: object, work: dict, collapses: list) -> dict:
-    """How the controller was trained: mode, dream checks, work done, VAE retries."""
-    record = {"training": budget.controller_training, "vae_collapses": collapses,
+def controller_record(budget: Budget, state: object, work: dict, retries: dict) -> dict:
+    """How the controller was trained: mode, dream checks, work done, VAE retries
+    (``WorldModel.retries``)."""
+    record = {"training": budget.controller_training, **retries,
               "frames": int(work["frames"]), "agent_steps": int(work["agent_steps"]),
               "generations_run": int(work["generations_run"])}
     record["frames_per_s"] = work["frames"] / max(work["scene_seconds"], 1e-9)

@@ -35,10 +35,6 @@ from vpopt.worldmodel.vae import VAE
 STAGES = ("data.npz", "vae.ckpt", "mdrnn.ckpt", "cma.pkl", "result.json")
 
 
-class ProbeFailedError(ValueError):
-    """The VAE's latents do not say where the target is: training a controller is pointless."""
-
-
 def invalidate_from(run_dir: Path, stage: str) -> None:
     for name in STAGES[STAGES.index(stage):]:
         remove(run_dir / name)
@@ -60,10 +56,12 @@ def data_stage(run_dir: Path, viewpoint: Viewpoint, scene: SceneConfig, budget: 
 
 
 def _model_stage(run_dir: Path, name: str, cls: type, bars: Bars, epochs: int,
-                 train: Callable[[Callable[..., None]], tuple]) -> tuple:
+                 train: Callable[[Callable[..., None]], tuple],
+                 extra: dict | None = None) -> tuple:
     """Load ``run_dir/name`` if it verifies, else ``train(tick)`` under an epoch bar and save.
 
-    Returns ``(model in eval mode, meta)``; meta holds the training seconds and history.
+    Returns ``(model in eval mode, meta)``; meta holds the training seconds and history,
+    and ``extra``'s items when given (a retry's record, ``vpopt.objective.vae_attempts``).
     """
     path = run_dir / name
     try:
@@ -74,19 +72,31 @@ def _model_stage(run_dir: Path, name: str, cls: type, bars: Bars, epochs: int,
     start = time.perf_counter()
     with bars.bar(cls.__name__, epochs, "epoch") as tick:
         model, history = train(tick)
-    meta = {"seconds": time.perf_counter() - start, "history": history}
+    meta = {"seconds": time.perf_counter() - start, "history": history, **(extra or {})}
     save_checkpoint(path, model, meta)
     return model.eval(), meta
 
 
 def vae_stage(run_dir: Path, data: dict, train_idx: np.ndarray, held_idx: np.ndarray,
-              budget: Budget, seed: int, bars: Bars) -> tuple[VAE, dict]:
+              budget: Budget, seed: int, bars: Bars,
+              attempts: dict | None = None) -> tuple[VAE, dict]:
+    """The VAE from ``seed``; ``attempts`` (a retry's record) goes into a trained
+    checkpoint's meta under ``"attempts"``, read back by ``vae_attempts_record``."""
     frames = data["frames"]
     return _model_stage(run_dir, "vae.ckpt", VAE, bars, budget.vae_epochs, lambda tick: train_vae(
         frames[train_idx], frames[held_idx], budget, seed,
         lambda e, n, m: tick(heldout=f"{m['heldout_loss']:.1f}"),
         check_collapse=budget.check_collapse,
-        precision=budget.train_precision, kernels=budget.vae_kernels))
+        precision=budget.train_precision, kernels=budget.vae_kernels),
+        extra=None if attempts is None else {"attempts": attempts})
+
+
+def vae_attempts_record(run_dir: Path) -> dict:
+    """The retry record in ``run_dir``'s VAE checkpoint (``{}`` for none, or no file)."""
+    try:
+        return load_checkpoint(run_dir / "vae.ckpt", VAE)[1].get("attempts", {})
+    except (FileNotFoundError, CorruptCheckpointError):
+        return {}
 
 
 def latents(vae: VAE, frames: np.ndarray, budget: Budget) -> np.ndarray:
@@ -95,21 +105,13 @@ def latents(vae: VAE, frames: np.ndarray, budget: Budget) -> np.ndarray:
     return FrameEncoder(vae, budget.device, budget.precision).encode_all(frames)
 
 
-def probe(z: np.ndarray, data: dict, train_idx: np.ndarray, held_idx: np.ndarray,
-          budget: Budget) -> dict:
-    """Can the target's corner and the tip be read off the latent mean? (held-out frames)."""
+def probe(z: np.ndarray, data: dict, train_idx: np.ndarray, held_idx: np.ndarray) -> dict:
+    """Can the target's corner and the tip be read off the latent mean? (held-out frames;
+    the budget's ``probe_min_accuracy`` is applied by ``vpopt.objective.vae_attempts``)."""
     T = z.shape[1]
     corners = np.repeat(data["corners"][:, None], T, axis=1)
-    result = probe_latents(z[train_idx], corners[train_idx], data["tips"][train_idx],
-                           z[held_idx], corners[held_idx], data["tips"][held_idx],
-                           n_classes=None)
-    if result["corner_accuracy"] < budget.probe_min_accuracy:
-        raise ProbeFailedError(
-            f"the VAE's latents give the target corner with accuracy "
-            f"{result['corner_accuracy']:.2f} (chance {result['chance']:.2f}), below the "
-            f"budget's probe_min_accuracy {budget.probe_min_accuracy}: the VAE lost the target"
-        )
-    return result
+    return probe_latents(z[train_idx], corners[train_idx], data["tips"][train_idx],
+                         z[held_idx], corners[held_idx], data["tips"][held_idx], n_classes=None)
 
 
 def mdrnn_stage(run_dir: Path, z: np.ndarray, data: dict, train_idx: np.ndarray,

@@ -106,7 +106,7 @@ def world_model(run_dir: Path, viewpoint: Viewpoint, seed: int, budget: Budget,
 def stage_seconds(wm: pipeline.WorldModel) -> dict[str, float]:
     """The world model's stage seconds (a VAE that collapsed every time: its attempts')."""
     out = {"data": wm.data_seconds,
-           "vae": wm.vae_meta.get("seconds", sum(c["seconds"] for c in wm.collapses))}
+           "vae": wm.vae_meta.get("seconds", sum(c["seconds"] for c in wm.collapses + wm.misses))}
     if wm.mdrnn is not None:
         out["mdrnn"] = wm.mdrnn_meta["seconds"]
     return out
@@ -143,7 +143,7 @@ def _common(viewpoint: Viewpoint, seed: int, budget: Budget, scene: SceneConfig,
             "run_dir": str(run_dir), "compute": payload["compute"], "objective": name}
 
 
-def latent_probe_result(wm: pipeline.WorldModel, common: dict) -> RunResult:
+def latent_probe_result(wm: pipeline.WorldModel, common: dict, budget: Budget) -> RunResult:
     """The latent probe's ``RunResult`` from a trained world model (see the module doc);
     ``probe`` also holds the pipeline's own probe (target corner accuracy, tip R^2)."""
     start = time.perf_counter()
@@ -152,7 +152,7 @@ def latent_probe_result(wm: pipeline.WorldModel, common: dict) -> RunResult:
     refs = {"blind": -reg["blind_rmse"], "oracle": 0.0}
     return RunResult(score=-reg["rmse"], curve=[], references=refs,
                      normalised_score=normalise(-reg["rmse"], refs), status=status,
-                     probe={**probe, **reg}, controller={"vae_collapses": wm.collapses},
+                     probe={**probe, **reg}, controller=wm.retries(budget),
                      timings={**stage_seconds(wm), "probe": time.perf_counter() - start},
                      **common)
 
@@ -163,7 +163,7 @@ def reward_model_result(wm: pipeline.WorldModel, common: dict, viewpoint: Viewpo
     from vpopt.objective.lockstep import PopulationEvaluator
 
     refs = references(scene, budget, runs_dir, pipeline.VERSION)
-    record: dict = {"kind": "reward_model", "vae_collapses": wm.collapses}
+    record: dict = {"kind": "reward_model", **wm.retries(budget)}
     if wm.vae is None:
         return RunResult(score=refs["blind"], curve=[], references=refs, normalised_score=0.0,
                          status="collapsed", controller=record, timings=stage_seconds(wm),
@@ -213,7 +213,7 @@ def evaluate(spec: RunSpec, viewpoint: Viewpoint, seed: int, budget: Budget, sho
         wm = world_model(run_dir, viewpoint, seed, budget, spec.scene,
                          short == "reward_model", bars, variant)
         if short == "latent_probe":
-            result = latent_probe_result(wm, common)
+            result = latent_probe_result(wm, common, budget)
         else:
             result = reward_model_result(wm, common, viewpoint, budget, spec.scene,
                                          Path(spec.runs_dir))

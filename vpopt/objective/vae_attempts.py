@@ -1,0 +1,133 @@
+"""The recorded rule for a VAE that failed: which attempts a run trains, and which it keeps.
+
+A VAE attempt fails in one of two ways:
+
+- **collapse**: its decoder is dead (``VAECollapseError``, checked when the budget's
+  ``check_collapse`` is on);
+- **missed target**: its latent means do not say where the target is, the held-out
+  accuracy of the latent probe (``vpopt.worldmodel.probe``: which of the target's corners)
+  below the budget's ``probe_min_accuracy``. At 0, every preset's value but
+  ``decision``'s, no attempt can miss, and a run trains exactly what it trained before
+  this rule existed.
+
+A failed attempt is retrained from the next derived seed (attempt ``k > 0``: the VAE
+stream's child keyed ``(k,)``, ``attempt_seed``), at most ``budget.vae_attempts``
+trainings in all, and every failure is recorded with its seconds (a retry is part of
+the run's cost, and counted: ``collapses`` and ``misses`` below). The run keeps:
+
+1. the first attempt that passes both checks;
+2. else, if some attempt missed the target without collapsing, the latest such attempt
+   (a viewpoint that hides the target every time is a poor viewpoint, and its controller
+   trains on what the camera does show); if that attempt is not the last one trained,
+   it is retrained from its own seed, which gives the same weights;
+3. else (every attempt collapsed) none: the run is image-blind, status "collapsed".
+
+Resume: a retry's checkpoint carries its attempt and the failures before it in its meta
+(``"attempts"``), so a run killed after a retry resumes with its whole record; a missed
+attempt's checkpoint is removed before the next attempt trains, so a later attempt's
+weights are never read as an earlier one's. Attempt 0's checkpoint carries no record:
+its bytes are what they were before the rule.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from vpopt.objective import stages
+from vpopt.objective.budget import Budget
+from vpopt.objective.progress import Bars
+from vpopt.worldmodel.train_vae import VAECollapseError
+from vpopt.worldmodel.vae import VAE
+
+
+def int_seed(ss: np.random.SeedSequence) -> int:
+    """A 32-bit integer seed drawn from ``ss`` (for torch and other integer-seeded code)."""
+    return int(ss.generate_state(1, np.uint32)[0])
+
+
+def attempt_seed(ss: np.random.SeedSequence, attempt: int) -> int:
+    """Attempt 0 uses ``ss`` itself; a retry ``k`` a child keyed ``(k,)``: all derived."""
+    if attempt == 0:
+        return int_seed(ss)
+    child = np.random.SeedSequence(ss.entropy, spawn_key=(*ss.spawn_key, attempt))
+    return int_seed(child)
+
+
+@dataclass
+class VAEAttempts:
+    """What the rule kept: ``vae`` (``None`` when every attempt collapsed), its training
+    ``meta``, its ``latents`` ``(R, T, 32)`` and ``probe``; ``collapses`` and ``misses``
+    are the failed attempts' records, ``kept`` the attempt the run uses (``None``: none)."""
+
+    vae: VAE | None
+    meta: dict
+    latents: np.ndarray | None
+    probe: dict | None
+    collapses: list[dict] = field(default_factory=list)
+    misses: list[dict] = field(default_factory=list)
+    kept: int | None = None
+
+
+def _record(collapses: list[dict], misses: list[dict], kept: bool = False) -> dict:
+    return {"collapses": list(collapses), "misses": list(misses), "kept": kept}
+
+
+def train_vae_attempts(run_dir: Path, data: dict, train_idx: np.ndarray,
+                       held_idx: np.ndarray, budget: Budget, ss: np.random.SeedSequence,
+                       bars: Bars) -> VAEAttempts:
+    """Apply the rule (module doc) to one run's VAE; stages cached in ``run_dir``."""
+    prior = stages.vae_attempts_record(run_dir)
+    collapses = list(prior.get("collapses", []))
+    misses = list(prior.get("misses", []))
+    attempt = prior.get("attempt", 0)
+    while attempt < budget.vae_attempts:
+        record = _record(collapses, misses, prior.get("kept", False)) if attempt else None
+        start = time.perf_counter()
+        try:
+            vae, meta = stages.vae_stage(run_dir, data, train_idx, held_idx, budget,
+                                         attempt_seed(ss, attempt), bars,
+                                         attempts=record and {"attempt": attempt, **record})
+        except VAECollapseError as err:  # its seconds count: a retry is part of the run's cost
+            collapses.append({"attempt": attempt, "seconds": time.perf_counter() - start,
+                              **{k: float(v) for k, v in err.stats.items()}})
+            attempt += 1
+            continue
+        z = stages.latents(vae, data["frames"], budget)
+        probe = stages.probe(z, data, train_idx, held_idx)
+        found = probe["corner_accuracy"] >= budget.probe_min_accuracy
+        if found or prior.get("kept") or attempt == budget.vae_attempts - 1:
+            if not found and not prior.get("kept"):
+                misses.append(_miss(attempt, meta, probe))
+            return VAEAttempts(vae, meta, z, probe, collapses, misses, attempt)
+        misses.append(_miss(attempt, meta, probe))
+        stages.invalidate_from(run_dir, "vae.ckpt")
+        prior = {}
+        attempt += 1
+    return _keep_latest_miss(run_dir, data, train_idx, held_idx, budget, ss, bars,
+                             collapses, misses)
+
+
+def _miss(attempt: int, meta: dict, probe: dict) -> dict:
+    return {"attempt": attempt, "seconds": float(meta["seconds"]),
+            "corner_accuracy": float(probe["corner_accuracy"]),
+            "chance": float(probe["chance"])}
+
+
+def _keep_latest_miss(run_dir: Path, data: dict, train_idx: np.ndarray,
+                      held_idx: np.ndarray, budget: Budget, ss: np.random.SeedSequence,
+                      bars: Bars, collapses: list[dict], misses: list[dict]) -> VAEAttempts:
+    """Every attempt failed: rule 2 (the latest missed attempt, retrained) or rule 3."""
+    if not misses:
+        return VAEAttempts(None, {}, None, None, collapses, misses, None)
+    attempt = misses[-1]["attempt"]
+    vae, meta = stages.vae_stage(run_dir, data, train_idx, held_idx, budget,
+                                 attempt_seed(ss, attempt), bars,
+                                 attempts={"attempt": attempt,
+                                           **_record(collapses, misses, kept=True)})
+    z = stages.latents(vae, data["frames"], budget)
+    return VAEAttempts(vae, meta, z, stages.probe(z, data, train_idx, held_idx), collapses,
+                       misses, attempt)
