@@ -69,6 +69,12 @@ CANDIDATES: dict[str, dict] = {
     # standard runs' probe accuracies (277 of 314 at 0.75 or more, 28 below 0.6)
     "decision-probe": {"vae_epochs": 8, "vae_kernels": "fast", "probe_min_accuracy": 0.6},
 }
+#: views beyond the split's eight, for a budget's ICC over twelve views: the paper's sixth
+#: grid view (d) and three from the sphere's other quadrants
+EXTRA_VIEWS: tuple[tuple[str, str, float, float], ...] = (
+    ("d", "paper", 0, 45), ("g", "paper", 135, 60), ("h", "paper", 225, 30),
+    ("k", "paper", 315, 45))
+ALL_VIEWS = ns.DESIGN_VIEWS + EXTRA_VIEWS
 #: a re-timed reference's label suffix: its world models rerun in this run, beside the
 #: candidates, for side-by-side seconds (and a check that they reproduce the committed cells)
 RETIMED = "-retimed"
@@ -123,7 +129,8 @@ def todo_cells(args: argparse.Namespace) -> list[tuple]:
                   for v in ns.DESIGN_VIEWS]
     for text in args.budgets:
         plain = [(i, {}) for i in range(args.seeds)]
-        cells += [(text, budget_for(text), v, n) for n in plain for v in ns.DESIGN_VIEWS]
+        views = ALL_VIEWS if args.extra_views else ns.DESIGN_VIEWS
+        cells += [(text, budget_for(text), v, n) for n in plain for v in views]
     if args.retime:
         ref = args.budgets[0]
         cells += [(ref + RETIMED, budget_for(ref), v, (0, {}))
@@ -133,7 +140,7 @@ def todo_cells(args: argparse.Namespace) -> list[tuple]:
     # view by view across the budgets: a session that stops early leaves every budget with
     # the same views and seeds, and a re-timed reference runs beside the candidates
     order = {label: i for i, label in enumerate(dict.fromkeys(c[0] for c in cells))}
-    views = {v[0]: i for i, v in enumerate(ns.DESIGN_VIEWS)}
+    views = {v[0]: i for i, v in enumerate(ALL_VIEWS)}
     cells.sort(key=lambda c: (c[3][0] > 0, c[3][0], bool(c[3][1]), views[c[2][0]],
                               order[c[0]]))
     seen, out = set(), []
@@ -177,10 +184,11 @@ def run_cells(args: argparse.Namespace) -> None:
             bar.update(1)
 
 
-def load(label: str, nodes: list[tuple]) -> tuple[np.ndarray, list[dict]]:
-    """``(V, len(nodes))`` scores over ``DESIGN_VIEWS`` and the records; missing views out."""
+def load(label: str, nodes: list[tuple], views: tuple = ns.DESIGN_VIEWS
+         ) -> tuple[np.ndarray, list[dict]]:
+    """``(V, len(nodes))`` scores over ``views`` and the records; missing views out."""
     rows, recs = [], []
-    for view in ns.DESIGN_VIEWS:
+    for view in views:
         paths = [cell_path(label, view[0], ns.node_label(n)) for n in nodes]
         if all(p.exists() for p in paths):
             cells = [json.loads(p.read_text()) for p in paths]
@@ -341,16 +349,39 @@ def cells_table(labels: list[str]) -> str:
     if not cols:
         return ""
     lines = ["Finished cells (reward-model start, G = 0; * = a collapsed VAE attempt was "
-             "retried):", "", "| view | " + " | ".join(f"{lab} {node}" for lab, node in cols)
-             + " |", "|---|" + "---|" * len(cols)]
-    for view in ns.DESIGN_VIEWS:
+             "retried, + = a VAE whose probe missed the target was):", "",
+             "| view | " + " | ".join(f"{lab} {node}" for lab, node in cols) + " |",
+             "|---|" + "---|" * len(cols)]
+    for view in ALL_VIEWS:
         row = []
         for lab, node in cols:
             path = cell_path(lab, view[0], node)
             rec = json.loads(path.read_text()) if path.exists() else None
-            row.append("" if rec is None else f"{rec['score']:.2f}" + "*" * rec["collapses"])
-        lines.append(f"| {view[0]} | " + " | ".join(row) + " |")
+            row.append("" if rec is None else f"{rec['score']:.2f}" + "*" * rec["collapses"]
+                       + "+" * rec.get("probe_misses", 0))
+        if any(row):
+            lines.append(f"| {view[0]} | " + " | ".join(row) + " |")
     return "\n".join(lines) + "\n"
+
+
+def icc_rows(labels: list[str], seeds: int) -> tuple[str, list[dict]]:
+    """Each budget's ICC over every view where its ``seeds`` world models finished (the
+    split's eight and ``EXTRA_VIEWS``): how much of the score's variance is the view."""
+    rows = []
+    for lab in labels:
+        y, _ = load(lab, [(i, {}) for i in range(seeds)], ALL_VIEWS)
+        if y.shape[0] < 2:
+            continue
+        sp = fs.spread({i: list(row) for i, row in enumerate(y)})
+        rows.append({"budget": lab, "views": int(y.shape[0]), **sp,
+                     "median_score": float(np.median(y))})
+    if not rows:
+        return "", []
+    lines = ["ICC over every view a budget finished (reward-model start, G = 0):", "",
+             "| budget | views | ICC [95% CI] | median score |", "|---|---|---|---|"]
+    lines += [f"| `{r['budget']}` | {r['views']} | {r['icc']:.2f} [{r['icc_low']:.2f}, "
+              f"{r['icc_high']:.2f}] | {r['median_score']:.2f} |" for r in rows]
+    return "\n".join(lines) + "\n", rows
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -362,6 +393,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--retime", type=int, default=0, metavar="N",
                     help="rerun the first budget's s0 world models at the first N views "
                          "beside the others, for side-by-side seconds")
+    ap.add_argument("--extra-views", action="store_true",
+                    help="the budgets' world models at EXTRA_VIEWS too (ICC over 12 views)")
     ap.add_argument("--n-jobs", type=int, default=2)
     ap.add_argument("--runs-dir", default="runs")
     ap.add_argument("--report-only", action="store_true")
@@ -385,6 +418,8 @@ def main(argv: list[str] | None = None) -> int:
     if args.budgets:
         part, result["budgets"] = budget_rows(args.budgets, args.seeds, rng)
         text += part
+        part, result["icc"] = icc_rows(args.budgets, args.seeds)
+        text += "\n" + part
     text += "\n" + cells_table(list(dict.fromkeys(["standard"] * args.split + args.budgets)))
     OUT.mkdir(parents=True, exist_ok=True)
     (OUT / "summary.md").write_text(text)

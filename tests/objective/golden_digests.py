@@ -8,22 +8,10 @@ the CPU kernels torch dispatches to, so the golden file is keyed by
 
 from __future__ import annotations
 
-import hashlib
 from pathlib import Path
 from typing import Any
 
-import numpy as np
-
-
-def _arrays_digest(arrays: dict[str, Any]) -> str:
-    h = hashlib.sha256()
-    for name in sorted(arrays):
-        a = np.ascontiguousarray(np.asarray(arrays[name]))
-        h.update(name.encode())
-        h.update(str(a.dtype).encode())
-        h.update(str(a.shape).encode())
-        h.update(a.tobytes())
-    return h.hexdigest()[:16]
+from vpopt.objective.digests import stage_digests
 
 
 def numerics_key(compute: dict[str, str]) -> str:
@@ -31,26 +19,6 @@ def numerics_key(compute: dict[str, str]) -> str:
     import torch
 
     return f"{compute['device']}/{compute['precision']}/{torch.backends.cpu.get_cpu_capability()}"
-
-
-def stage_digests(run_dir: Path) -> dict[str, str]:
-    """``{"data", "vae", "mdrnn"}`` digests of the stage files in ``run_dir``."""
-    import torch
-
-    from vpopt.objective.cache import load_npz
-    from vpopt.worldmodel.checkpoint import load_checkpoint
-    from vpopt.worldmodel.mdrnn import MDRNN
-    from vpopt.worldmodel.vae import VAE
-
-    data = load_npz(run_dir / "data.npz")
-    data.pop("seconds", None)
-    out = {"data": _arrays_digest(data)}
-    for name, cls in (("vae", VAE), ("mdrnn", MDRNN)):
-        model, _ = load_checkpoint(run_dir / f"{name}.ckpt", cls)
-        with torch.no_grad():
-            out[name] = _arrays_digest({k: v.detach().float().numpy()
-                                        for k, v in model.state_dict().items()})
-    return out
 
 
 GOLDEN_PATH = Path(__file__).with_name("golden") / "smoke.json"
