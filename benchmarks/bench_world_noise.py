@@ -18,8 +18,11 @@ score (within-view r = 0.84 over 12 world models, docs/fidelity.md). Two designs
 A budget is a preset's name or a candidate's (``CANDIDATES``). Resumable: one JSON per
 finished cell in ``fidelity-results/world-noise/<cpu>/<budget>/``;
 the stage files live under ``--runs-dir`` (not committed), so a killed cell resumes at its
-last stage. Seconds are the cell's CPU seconds (one thread a process: what a run costs
-whatever else loads the machine), and its wall seconds beside them.
+last stage. Seconds are the cell's CPU seconds (one thread a process) and its wall
+seconds. CPU seconds are not load-free here: the same cells took 150-250 CPU s as the
+other core idled or worked, so a price compares seconds only in pairs run side by side
+(the same view and seed, within an hour: ``seconds_ratio``); ``--retime N`` reruns the
+reference's s0 world models at N views beside a new candidate for those pairs.
 
 Cells live under their CPU (``<cpu>``: ``cpu_folder``) and every table reads one CPU's
 cells: a world model's numbers are not portable across CPUs (the same seed's VAE trains
@@ -68,6 +71,11 @@ CANDIDATES: dict[str, dict] = {
     # recorded rule (vpopt.objective.vae_attempts): 0.6 sits in the gap of the committed
     # standard runs' probe accuracies (277 of 314 at 0.75 or more, 28 below 0.6)
     "decision-probe": {"vae_epochs": 8, "vae_kernels": "fast", "probe_min_accuracy": 0.6},
+    # probes of decision's one failing world model (steep s2: 2 collapses and a miss in 3
+    # attempts): more attempts, and decision's VAE on standard's reference kernels
+    "decision-probe6": {"vae_epochs": 8, "vae_kernels": "fast", "probe_min_accuracy": 0.6,
+                        "vae_attempts": 6},
+    "decision-reference": {"vae_epochs": 8},
 }
 #: views beyond the split's eight, for a budget's ICC over twelve views: the paper's sixth
 #: grid view (d) and three from the sphere's other quadrants
@@ -129,7 +137,8 @@ def todo_cells(args: argparse.Namespace) -> list[tuple]:
                   for v in ns.DESIGN_VIEWS]
     for text in args.budgets:
         plain = [(i, {}) for i in range(args.seeds)]
-        views = ALL_VIEWS if args.extra_views else ns.DESIGN_VIEWS
+        views = [v for v in (ALL_VIEWS if args.extra_views else ns.DESIGN_VIEWS)
+                 if not args.views or v[0] in args.views]
         cells += [(text, budget_for(text), v, n) for n in plain for v in views]
     if args.retime:
         ref = args.budgets[0]
@@ -191,7 +200,7 @@ def load(label: str, nodes: list[tuple], views: tuple = ns.DESIGN_VIEWS
     for view in views:
         paths = [cell_path(label, view[0], ns.node_label(n)) for n in nodes]
         if all(p.exists() for p in paths):
-            cells = [json.loads(p.read_text()) for p in paths]
+            cells = [{**json.loads(p.read_text()), "view": view[0]} for p in paths]
             rows.append([c["score"] for c in cells])
             recs += cells
     return np.array(rows, dtype=float).reshape(-1, len(nodes)), recs
@@ -251,13 +260,26 @@ def _when(rec: dict) -> float:
     return time.mktime(time.strptime(rec["when"], "%Y-%m-%d %H:%M"))
 
 
-def beside(recs: list[dict], ref_recs: list[dict], hours: float = 1.0) -> list[dict]:
-    """The reference's cells computed beside ``recs`` (within their span of finishing
-    times, widened by ``hours``: the same session on the same machine), so that a price's
-    seconds are measured side by side; all of them when none is."""
-    lo, hi = min(map(_when, recs)) - 3600 * hours, max(map(_when, recs)) + 3600 * hours
-    near = [r for r in ref_recs if lo <= _when(r) <= hi]
-    return near or ref_recs
+def seconds_ratio(recs: list[dict], ref_recs: list[dict], hours: float = 1.0
+                  ) -> tuple[float, int]:
+    """``recs``' CPU seconds over the reference's, from pairs run side by side: the same
+    view and seed, the reference's cell that finished closest in time, within ``hours``
+    (the ratio of the two medians over the pairs; ``(nan, 0)`` without a pair). Measured
+    here, a world model's CPU seconds are not load-free: the same cell took 150-250 CPU s
+    as the other core idled or worked, so seconds are only compared in pairs."""
+    def when(r: dict) -> float:
+        return time.mktime(time.strptime(r["when"], "%Y-%m-%d %H:%M"))
+
+    mine, theirs = [], []
+    for r in recs:
+        near = [x for x in ref_recs if (x["view"], x["seed"]) == (r["view"], r["seed"])
+                and abs(when(x) - when(r)) <= 3600 * hours and not resumed(x)]
+        if near and not resumed(r):
+            mine.append(r["cpu_seconds"])
+            theirs.append(min(near, key=lambda x: abs(when(x) - when(r)))["cpu_seconds"])
+    if not mine:
+        return float("nan"), 0
+    return float(np.median(mine) / np.median(theirs)), len(mine)
 
 
 def cpu_seconds(recs: list[dict]) -> tuple[float, float]:
@@ -279,12 +301,11 @@ def budget_rows(labels: list[str], seeds: int, rng: np.random.Generator,
     for lab in labels:
         y, recs = data[lab][0][:common], data[lab][1][:common * seeds]
         t, t_mean = cpu_seconds(recs)
-        near = recs if lab == ref else beside(recs, ref_timed)
+        ratio, pairs = (1.0, len(recs)) if lab == ref else seconds_ratio(recs, ref_timed)
         groups = {i: list(row) for i, row in enumerate(y)}
         rows.append({"budget": lab, "views": common, "world_models": int(y.size),
                      **fs.noise_cost(groups, t), "spread": fs.spread(groups),
-                     "mean_seconds": t_mean, "ref_seconds": cpu_seconds(near)[0],
-                     "ref_timed": len(near),
+                     "mean_seconds": t_mean, "seconds_ratio": ratio, "pairs": pairs,
                      "wall_seconds": float(np.median([r["wall_seconds"] for r in recs])),
                      "collapses": int(sum(r["collapses"] for r in recs)),
                      "probe_misses": int(sum(r.get("probe_misses", 0) for r in recs)),
@@ -292,18 +313,19 @@ def budget_rows(labels: list[str], seeds: int, rng: np.random.Generator,
     for r in rows:
         _price(r, rows[0], common, rng, n_boot)
     lines = [f"World-model budgets at G = 0 over the same {common} views x {seeds} seeds "
-             f"(price = within-view variance x CPU seconds a world model, over `{ref}`'s "
-             f"measured beside it)",
+             f"(price = within-view variance x CPU seconds a world model, over `{ref}`'s; "
+             f"seconds compared in pairs run side by side)",
              "", "| budget | s2 within view | seed sd | ICC [95% CI] | CPU s a world model "
-             f"(mean) | `{ref}`'s CPU s beside it (world models) | wall s | price vs "
+             f"(mean) | CPU s over `{ref}`'s side by side (pairs) | wall s | price vs "
              f"`{ref}` [95% CI] | collapsed VAE attempts | probe misses |",
              "|---|---|---|---|---|---|---|---|---|---|"]
     for r in rows:
         sp = r["spread"]
         lines.append(f"| `{r['budget']}` | {r['s2']:.2f} | {np.sqrt(r['s2']):.2f} | "
                      f"{sp['icc']:.2f} [{sp['icc_low']:.2f}, {sp['icc_high']:.2f}] | "
-                     f"{r['seconds']:.0f} ({r['mean_seconds']:.0f}) | {r['ref_seconds']:.0f} "
-                     f"({r['ref_timed']}) | {r['wall_seconds']:.0f} | {r['price']:.2f} "
+                     f"{r['seconds']:.0f} ({r['mean_seconds']:.0f}) | "
+                     f"{r['seconds_ratio']:.2f} ({r['pairs']}) | {r['wall_seconds']:.0f} | "
+                     f"{r['price']:.2f} "
                      f"[{r['price_ci'][0]:.2f}, {r['price_ci'][1]:.2f}] | {r['collapses']} | "
                      f"{r['probe_misses']} |")
     for r in rows:
@@ -313,10 +335,10 @@ def budget_rows(labels: list[str], seeds: int, rng: np.random.Generator,
 
 
 def _price(r: dict, base: dict, common: int, rng: np.random.Generator, n_boot: int) -> None:
-    """``r``'s price against ``base`` (its variance x seconds over ``base``'s variance x
-    the reference seconds measured beside ``r``), with a 95% interval: views resampled,
-    the same views for both, so the variance ratio is paired."""
-    ratio_t = r["seconds"] / r["ref_seconds"]
+    """``r``'s price against ``base``: its variance over ``base``'s times its CPU seconds
+    over the reference's side by side (``seconds_ratio``), with a 95% interval: views
+    resampled, the same views for both, so the variance ratio is paired."""
+    ratio_t = r["seconds_ratio"]
     r["price"] = r["s2"] / base["s2"] * ratio_t
     draws = []
     for _ in range(n_boot):
@@ -395,6 +417,9 @@ def main(argv: list[str] | None = None) -> int:
                          "beside the others, for side-by-side seconds")
     ap.add_argument("--extra-views", action="store_true",
                     help="the budgets' world models at EXTRA_VIEWS too (ICC over 12 views)")
+    ap.add_argument("--views", default="", help="comma-separated view labels: only these "
+                    "views' world models for --budgets (a probe of one cell; the tables "
+                    "still need every view)")
     ap.add_argument("--n-jobs", type=int, default=2)
     ap.add_argument("--runs-dir", default="runs")
     ap.add_argument("--report-only", action="store_true")
@@ -408,6 +433,10 @@ def main(argv: list[str] | None = None) -> int:
     global OUT
     OUT = ROOT / (args.cpu or here)
     args.budgets = [b for b in args.budgets.split(",") if b]
+    args.views = [v for v in args.views.split(",") if v]
+    known = [v[0] for v in ALL_VIEWS]
+    if any(v not in known for v in args.views):
+        raise SystemExit(f"unknown views {args.views}; allowed: {', '.join(known)}")
     if not args.report_only:
         run_cells(args)
     rng = np.random.default_rng(0)

@@ -52,10 +52,10 @@ def test_a_committed_run_is_found_not_recomputed(index, tmp_path):
     stored = _stored(folder / "run.json")
     spec = RunSpec(budget=budget_from_dict(stored["budget"]),
                    scene=SceneConfig.from_dict(stored["scene"]), runs_dir=str(RUNS))
-    from vpopt.objective.result import package_versions
+    from vpopt.objective.result import keyed_versions
 
-    versions = package_versions()
-    if any(versions.get(k) != v for k, v in stored["packages"].items()):
+    here = keyed_versions(tuple(stored["packages"]), stored["compute"])
+    if here != stored["packages"]:
         pytest.skip("other package versions here: their runs are keyed apart, by design")
     result = evaluate.finished(spec, Viewpoint(**stored["viewpoint"]), stored["seed"])
     assert result is not None and result.cached
@@ -72,3 +72,19 @@ def test_the_allowed_camera_region_is_not_part_of_a_run_key():
     view = Viewpoint(90.0, 45.0)
     budget = budget_from_dict(_stored(_committed()[0] / "run.json")["budget"])
     assert run_payload(view, 0, budget, narrow) == run_payload(view, 0, budget, SceneConfig())
+
+
+def test_the_torch_build_label_keys_a_cuda_run_only():
+    from vpopt.objective.result import keyed_versions
+
+    names = ("torch", "numpy")
+    cpu, cuda = {"device": "cpu", "precision": "fp32"}, {"device": "cuda", "precision": "bf16"}
+    for build in ("2.13.0+cpu", "2.13.0+cu130", "2.13.0"):
+        versions = {"torch": build, "numpy": "2.3.5"}
+        # the committed runs' label, whatever wheel computes on the CPU
+        assert keyed_versions(names, cpu, versions) == {"torch": "2.13.0+cpu",
+                                                        "numpy": "2.3.5"}
+        assert keyed_versions(names, cuda, versions)["torch"] == build
+    # a public version still keys apart: 2.14 is other numbers
+    assert keyed_versions(names, cpu, {"torch": "2.14.1+cu130"})["torch"] == "2.14.1+cpu"
+    assert keyed_versions(names, cpu, {"numpy": "2.3.5"})["torch"] == "?"

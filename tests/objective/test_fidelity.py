@@ -93,13 +93,13 @@ def test_world_model_rungs_run_at_their_preset():
 
 def test_standard_finds_a_committed_run_instead_of_recomputing():
     from vpopt.objective.pipeline import VERSION
-    from vpopt.objective.result import package_versions
+    from vpopt.objective.result import keyed_versions
 
     assert LADDER["standard"].version == VERSION
     folder = sorted(p for p in COMMITTED.iterdir() if (p / "run.json").exists())[0]
     stored = json.loads((folder / "run.json").read_text().split("\n", 1)[1])
-    versions = package_versions()
-    if any(versions.get(k) != v for k, v in stored["packages"].items()):
+    here = keyed_versions(tuple(stored["packages"]), stored["compute"])
+    if here != stored["packages"]:
         pytest.skip("other package versions here: their runs are keyed apart, by design")
     spec = RunSpec(scene=SceneConfig.from_dict(stored["scene"]), runs_dir=str(COMMITTED))
     found = LADDER["standard"].finished(spec, Viewpoint(**stored["viewpoint"]), stored["seed"])

@@ -19,6 +19,7 @@ from __future__ import annotations
 import hashlib
 import io
 import json
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -47,16 +48,18 @@ def admitted(device: str, precision: str) -> list[dict[str, str]]:
             if device in ("auto", d) and precision in ("auto", p)]
 
 
-def finished_run(runs_dir: Path, payload: dict[str, Any], resolutions: list[dict[str, str]]
-                 ) -> tuple[str, dict[str, Any]] | None:
+def finished_run(runs_dir: Path, payload_for: Callable[[dict[str, str]], dict[str, Any]],
+                 resolutions: list[dict[str, str]]) -> tuple[str, dict[str, Any]] | None:
     """``(key, stored result)`` of the first resolution in ``resolutions`` whose run
-    directory holds a verified ``result.json``; ``payload`` without its ``compute``.
+    directory holds a verified ``result.json``; ``payload_for(compute)`` is the run's
+    payload under that resolution (what a key names can depend on it: the torch build
+    label, ``vpopt.objective.result.keyed_versions``).
 
     The order is fixed (``RESOLUTIONS``, the local one included and not first), so every
     machine holding the same run directories gives the same answer.
     """
     for compute in resolutions:
-        key = run_key({**payload, "compute": compute})
+        key = run_key(payload_for(compute))
         stored = load_json(Path(runs_dir) / key / "result.json")
         if stored is not None:
             return key, stored

@@ -47,7 +47,7 @@ from vpopt.objective.cache import admitted, finished_run, run_key, save_json
 from vpopt.objective.data import split_rollouts
 from vpopt.objective.progress import Bars
 from vpopt.objective.references import normalise, references
-from vpopt.objective.result import RunResult, package_versions, top_quartile_mean
+from vpopt.objective.result import RunResult, keyed_versions, package_versions, top_quartile_mean
 from vpopt.objective.stages import STAGES
 from vpopt.objective.vae_attempts import attempt_seed as _attempt_seed  # noqa: F401
 from vpopt.objective.vae_attempts import int_seed, train_vae_attempts
@@ -74,11 +74,10 @@ def run_payload(viewpoint: Viewpoint, seed: int, budget: Budget, scene: SceneCon
                 compute: dict[str, str] | None = None) -> dict:
     """What decides a run's result: its cache key is the digest of this. ``compute``
     defaults to what the budget's device and precision resolve to here."""
-    versions = package_versions()
+    compute = compute or resolved(budget.device, budget.precision)
     return {"viewpoint": viewpoint.to_dict(), "seed": int(seed), "budget": budget.to_dict(),
-            "scene": scene.result_dict(), "code": VERSION,
-            "compute": compute or resolved(budget.device, budget.precision),
-            "packages": {k: versions.get(k, "?") for k in _KEYED_PACKAGES}}
+            "scene": scene.result_dict(), "code": VERSION, "compute": compute,
+            "packages": keyed_versions(_KEYED_PACKAGES, compute)}
 
 
 def run_dir_for(viewpoint: Viewpoint, seed: int, budget: Budget, scene: SceneConfig,
@@ -127,9 +126,9 @@ class WorldModelObjective(Objective):
     version = VERSION
 
     def finished(self, spec: RunSpec, viewpoint: Viewpoint, seed: int) -> RunResult | None:
-        payload = run_payload(viewpoint, seed, spec.budget, spec.scene)
-        del payload["compute"]
-        found = finished_run(Path(spec.runs_dir), payload,
+        found = finished_run(Path(spec.runs_dir),
+                             lambda compute: run_payload(viewpoint, seed, spec.budget,
+                                                         spec.scene, compute),
                              admitted(spec.budget.device, spec.budget.precision))
         if found is None:
             return None

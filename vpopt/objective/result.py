@@ -32,6 +32,23 @@ def package_versions() -> dict[str, str]:
     return out
 
 
+def keyed_versions(names: tuple[str, ...], compute: dict[str, str],
+                   versions: dict[str, str] | None = None) -> dict[str, str]:
+    """The versions of ``names`` that a run key names, for a run that computes on
+    ``compute["device"]``. On the CPU, torch's build label is dropped for ``+cpu``: the
+    CPU build (``2.13.0+cpu``, every committed run's) and PyPI's CUDA build
+    (``2.13.0+cu130``, what a bare ``pip install torch==2.13.0`` takes) computed the same
+    bits on a CPU, stage by stage (``benchmarks/wheel_bits.py``, docs/changelog.md), so
+    one run must not be keyed apart by the wheel it came from. On CUDA the label stays:
+    there the CUDA release is part of the numbers. Results still record the label
+    (``package_versions``, the default ``versions``)."""
+    versions = package_versions() if versions is None else versions
+    out = {k: versions.get(k, "?") for k in names}
+    if compute.get("device") == "cpu" and out.get("torch", "?") not in ("?", "not installed"):
+        out["torch"] = out["torch"].split("+", 1)[0] + "+cpu"
+    return out
+
+
 def top_quartile_mean(rewards: Any) -> float:
     """Mean of the largest 25% of ``rewards`` (the paper's Table III score).
 
