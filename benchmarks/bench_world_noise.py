@@ -256,10 +256,6 @@ def resumed(rec: dict) -> bool:
     return rec["cached"] or rec["wall_seconds"] + 1.0 < sum(rec["timings"].values())
 
 
-def _when(rec: dict) -> float:
-    return time.mktime(time.strptime(rec["when"], "%Y-%m-%d %H:%M"))
-
-
 def seconds_ratio(recs: list[dict], ref_recs: list[dict], hours: float = 1.0
                   ) -> tuple[float, int]:
     """``recs``' CPU seconds over the reference's, from pairs run side by side: the same

@@ -287,6 +287,8 @@ PRESETS: dict[str, Budget] = {
     # world models close to their view's others and one image-blind, so within-view
     # variance 4.27 against standard's 3.92 at 1.37x the CPU seconds: price 1.50
     # [0.15, 3.16], not yet cheaper (benchmarks/bench_world_noise.py, docs/fidelity.md).
+    # Retrying a VAE whose probe missed the target (probe_min_accuracy 0.6, the candidate
+    # decision-probe) changed no score: the image-blind one failed 3 attempts in 3.
     # The first definition (a batch ramp to 128 at lr 3e-3 from epoch 3) was not less
     # noisy and its VAE collapsed 5 times in 16: docs/changelog.md.
     "decision": Budget(name="decision", rollouts=100, vae_epochs=8, vae_batch=16,
