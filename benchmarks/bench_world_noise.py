@@ -40,6 +40,7 @@ from __future__ import annotations
 import argparse
 import json
 import re
+import sys
 import time
 from pathlib import Path
 
@@ -48,12 +49,14 @@ from tqdm import tqdm
 
 from vpopt.experiment.files import seed_list
 from vpopt.experiment.runner import cpu_model
-from vpopt.objective import fidelity_stats as fs
 from vpopt.objective import noise_split as ns
 from vpopt.objective.budget import Budget, get_budget
 
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+import world_noise_tables as tables  # noqa: E402
+from world_noise_tables import ALL_VIEWS, RETIMED, cell_path  # noqa: E402
+
 ROOT = Path(__file__).resolve().parent / "fidelity-results" / "world-noise"
-OUT = ROOT / "unset"  # main() points it at one CPU's folder
 
 
 def cpu_folder(model: str) -> str:
@@ -62,11 +65,14 @@ def cpu_folder(model: str) -> str:
 
 
 #: the sweep's candidate world models: ``standard`` with these fields changed (its
-#: controller unchanged); a preset's name works too. ``decision-ramp`` is the ``decision``
-#: preset's first definition (a batch ramp to 128 at lr 3e-3 from epoch 3), whose cells on
-#: the Xeon keep their label; today's ``decision`` was the candidate ``vae8-b16``.
+#: controller unchanged); a preset's name works too. The ``decision`` preset is the
+#: candidate ``decision-probe6``; its earlier definitions keep their cells under their own
+#: labels: ``decision-ramp`` (a batch ramp to 128 at lr 3e-3 from epoch 3, Xeon) and
+#: ``decision-noprobe`` (8 epochs on the fast kernels, no probe rule: the EPYC's cells
+#: that were the folder ``decision``).
 CANDIDATES: dict[str, dict] = {
     "decision-ramp": {"vae_epochs": 8, "vae_kernels": "fast", "vae_ramp_epoch": 3},
+    "decision-noprobe": {"vae_epochs": 8, "vae_kernels": "fast"},
     # decision's world model, and a VAE whose latents miss the target retrained under the
     # recorded rule (vpopt.objective.vae_attempts): 0.6 sits in the gap of the committed
     # standard runs' probe accuracies (277 of 314 at 0.75 or more, 28 below 0.6)
@@ -77,17 +83,6 @@ CANDIDATES: dict[str, dict] = {
                         "vae_attempts": 6},
     "decision-reference": {"vae_epochs": 8},
 }
-#: views beyond the split's eight, for a budget's ICC over twelve views: the paper's sixth
-#: grid view (d) and three from the sphere's other quadrants
-EXTRA_VIEWS: tuple[tuple[str, str, float, float], ...] = (
-    ("d", "paper", 0, 45), ("g", "paper", 135, 60), ("h", "paper", 225, 30),
-    ("k", "paper", 315, 45))
-ALL_VIEWS = ns.DESIGN_VIEWS + EXTRA_VIEWS
-#: a re-timed reference's label suffix: its world models rerun in this run, beside the
-#: candidates, for side-by-side seconds (and a check that they reproduce the committed cells)
-RETIMED = "-retimed"
-
-
 def budget_for(label: str) -> Budget:
     """A preset by name, or a candidate of ``CANDIDATES``."""
     if label in CANDIDATES:
@@ -97,10 +92,6 @@ def budget_for(label: str) -> Budget:
     except ValueError:
         raise SystemExit(f"unknown budget {label!r}; allowed: presets and the candidates "
                          f"{', '.join(CANDIDATES) or '(none)'}") from None
-
-
-def cell_path(budget_label: str, view: str, node: str) -> Path:
-    return OUT / budget_label / f"{view}_{node}.json"
 
 
 def run_cell(budget: Budget, path: Path, view: tuple, node: tuple, seeds: list[int],
@@ -155,7 +146,7 @@ def todo_cells(args: argparse.Namespace) -> list[tuple]:
     seen, out = set(), []
     for label, budget, view, node in cells:
         key = (label, view[0], ns.node_label(node))
-        if key not in seen and not finished(cell_path(*key), budget):
+        if key not in seen and not finished(cell_path(args.folder, *key), budget):
             seen.add(key)
             out.append((label, budget, view, node))
     return out
@@ -187,219 +178,41 @@ def run_cells(args: argparse.Namespace) -> None:
     tqdm.write(f"world-noise: {len(todo)} world models to train")
     with tqdm(total=len(todo), desc="world models", unit="wm") as bar:
         for _ in Parallel(n_jobs=args.n_jobs, return_as="generator_unordered")(
-                delayed(run_cell)(b, cell_path(label, v[0], ns.node_label(n)), v, n, seeds,
-                                  args.runs_dir)
+                delayed(run_cell)(b, cell_path(args.folder, label, v[0], ns.node_label(n)), v, n,
+                                  seeds, args.runs_dir)
                 for label, b, v, n in todo):
             bar.update(1)
 
 
-def load(label: str, nodes: list[tuple], views: tuple = ns.DESIGN_VIEWS
-         ) -> tuple[np.ndarray, list[dict]]:
-    """``(V, len(nodes))`` scores over ``views`` and the records; missing views out."""
-    rows, recs = [], []
-    for view in views:
-        paths = [cell_path(label, view[0], ns.node_label(n)) for n in nodes]
-        if all(p.exists() for p in paths):
-            cells = [{**json.loads(p.read_text()), "view": view[0]} for p in paths]
-            rows.append([c["score"] for c in cells])
-            recs += cells
-    return np.array(rows, dtype=float).reshape(-1, len(nodes)), recs
+def derive_cells(folder: Path, label: str, source: str) -> int:
+    """Write ``label``'s cells that are ``source``'s computation bit for bit; how many.
 
-
-def split_table(rng: np.random.Generator) -> tuple[str, dict]:
-    # the whole design, or the one before s2 where that covers more views
-    full, early = load("standard", list(ns.NODES)), load("standard", list(ns.NODES[:-1]))
-    y, recs = full if full[0].shape[0] >= early[0].shape[0] else early
-    nodes = ns.NODES[:y.shape[1]]
-    if y.shape[0] < 2:
-        return "split: fewer than two views finished\n", {}
-    comp, ci = ns.split_components(y), ns.split_intervals(y, rng)
-    lines = [f"Where `standard`'s world-model noise comes from, at G = 0 (the reward-model "
-             f"start): {y.shape[0]} views x {len(nodes)} world models (staggered nested "
-             f"design{'' if len(nodes) == len(ns.NODES) else ', before s2'}, "
-             "`vpopt.objective.noise_split`)", "",
-             "| part | variance [95% CI] | share of the within-view variance [95% CI] |",
-             "|---|---|---|"]
-    names = {"data": "rollouts (which episodes were collected)",
-             "vae": "VAE initialisation and minibatch order",
-             "mdrnn": "MDN-RNN initialisation and order"}
-    for p in ns.PARTS:
-        v, s = ci[f"var_{p}"], ci[f"share_{p}"]
-        lines.append(f"| {names[p]} | {comp[f'var_{p}']:.2f} [{v[0]:.2f}, {v[1]:.2f}] | "
-                     f"{comp[f'share_{p}']:.2f} [{s[0]:.2f}, {s[1]:.2f}] |")
-    w = ci["var_within"]
-    plain = ", ".join(ns.node_label(n) for n in nodes if not n[1])
-    lines.append(f"| all (plain world models {plain}) | {comp['var_within']:.2f} "
-                 f"[{w[0]:.2f}, {w[1]:.2f}] | 1 |")
-    lines += ["", "Per view (columns: " + ", ".join(ns.node_label(n) for n in nodes) + "):",
-              ""] + [f"- {v[0]}: " + ", ".join(f"{x:.2f}" for x in row)
-                     for v, row in zip([v for v in ns.DESIGN_VIEWS
-                                        if all(cell_path("standard", v[0], ns.node_label(n))
-                                               .exists() for n in nodes)], y,
-                                       strict=False)]
-    return "\n".join(lines) + "\n" + machines(recs), {"components": comp, "intervals": ci,
-                                                      "views": int(y.shape[0]),
-                                                      "world_models_a_view": len(nodes)}
-
-
-def machines(recs: list[dict]) -> str:
-    cpus = sorted({r["cpu"] for r in recs})
-    when = sorted(r["when"] for r in recs)
-    return (f"\n{len(recs)} world models; {'; '.join(cpus)}; {when[0]} to {when[-1]} UTC; "
-            f"collapsed VAE attempts: {sum(r['collapses'] for r in recs)}\n") if recs else ""
-
-
-def resumed(rec: dict) -> bool:
-    """A cell found finished, or resumed after a kill: some of its stages were computed
-    before the call its CPU seconds measure (their seconds exceed its wall time), so
-    its CPU seconds are not a world model's cost."""
-    return rec["cached"] or rec["wall_seconds"] + 1.0 < sum(rec["timings"].values())
-
-
-def seconds_ratio(recs: list[dict], ref_recs: list[dict], hours: float = 1.0
-                  ) -> tuple[float, int]:
-    """``recs``' CPU seconds over the reference's, from pairs run side by side: the same
-    view and seed, the reference's cell that finished closest in time, within ``hours``
-    (the ratio of the two medians over the pairs; ``(nan, 0)`` without a pair). Measured
-    here, a world model's CPU seconds are not load-free: the same cell took 150-250 CPU s
-    as the other core idled or worked, so seconds are only compared in pairs."""
-    def when(r: dict) -> float:
-        return time.mktime(time.strptime(r["when"], "%Y-%m-%d %H:%M"))
-
-    mine, theirs = [], []
-    for r in recs:
-        near = [x for x in ref_recs if (x["view"], x["seed"]) == (r["view"], r["seed"])
-                and abs(when(x) - when(r)) <= 3600 * hours and not resumed(x)]
-        if near and not resumed(r):
-            mine.append(r["cpu_seconds"])
-            theirs.append(min(near, key=lambda x: abs(when(x) - when(r)))["cpu_seconds"])
-    if not mine:
-        return float("nan"), 0
-    return float(np.median(mine) / np.median(theirs)), len(mine)
-
-
-def cpu_seconds(recs: list[dict]) -> tuple[float, float]:
-    """Median and mean CPU seconds of the cells computed whole (``resumed`` ones out)."""
-    fresh = [r["cpu_seconds"] for r in recs if not resumed(r)] or [np.nan]
-    return float(np.median(fresh)), float(np.mean(fresh))
-
-
-def budget_rows(labels: list[str], seeds: int, rng: np.random.Generator,
-                n_boot: int = 4000) -> tuple[str, list[dict]]:
-    nodes = [(i, {}) for i in range(seeds)]
-    data = {lab: load(lab, nodes) for lab in labels}
-    common = min(d[0].shape[0] for d in data.values())
-    if common < 2:
-        return "budgets: fewer than two views finished for every budget\n", []
-    ref = labels[0]
-    ref_timed = data[ref][1] + load(ref + RETIMED, [(0, {})])[1]
-    rows = []
-    for lab in labels:
-        y, recs = data[lab][0][:common], data[lab][1][:common * seeds]
-        t, t_mean = cpu_seconds(recs)
-        ratio, pairs = (1.0, len(recs)) if lab == ref else seconds_ratio(recs, ref_timed)
-        groups = {i: list(row) for i, row in enumerate(y)}
-        rows.append({"budget": lab, "views": common, "world_models": int(y.size),
-                     **fs.noise_cost(groups, t), "spread": fs.spread(groups),
-                     "mean_seconds": t_mean, "seconds_ratio": ratio, "pairs": pairs,
-                     "wall_seconds": float(np.median([r["wall_seconds"] for r in recs])),
-                     "collapses": int(sum(r["collapses"] for r in recs)),
-                     "probe_misses": int(sum(r.get("probe_misses", 0) for r in recs)),
-                     "y": y})
-    for r in rows:
-        _price(r, rows[0], common, rng, n_boot)
-    lines = [f"World-model budgets at G = 0 over the same {common} views x {seeds} seeds "
-             f"(price = within-view variance x CPU seconds a world model, over `{ref}`'s; "
-             f"seconds compared in pairs run side by side)",
-             "", "| budget | s2 within view | seed sd | ICC [95% CI] | CPU s a world model "
-             f"(mean) | CPU s over `{ref}`'s side by side (pairs) | wall s | price vs "
-             f"`{ref}` [95% CI] | collapsed VAE attempts | probe misses |",
-             "|---|---|---|---|---|---|---|---|---|---|"]
-    for r in rows:
-        sp = r["spread"]
-        lines.append(f"| `{r['budget']}` | {r['s2']:.2f} | {np.sqrt(r['s2']):.2f} | "
-                     f"{sp['icc']:.2f} [{sp['icc_low']:.2f}, {sp['icc_high']:.2f}] | "
-                     f"{r['seconds']:.0f} ({r['mean_seconds']:.0f}) | "
-                     f"{r['seconds_ratio']:.2f} ({r['pairs']}) | {r['wall_seconds']:.0f} | "
-                     f"{r['price']:.2f} "
-                     f"[{r['price_ci'][0]:.2f}, {r['price_ci'][1]:.2f}] | {r['collapses']} | "
-                     f"{r['probe_misses']} |")
-    for r in rows:
-        r["y"] = r["y"].tolist()
-    recs = sum((data[lab][1] for lab in labels), []) + load(ref + RETIMED, [(0, {})])[1]
-    return "\n".join(lines) + "\n" + machines(recs) + retimed_note(ref), rows
-
-
-def _price(r: dict, base: dict, common: int, rng: np.random.Generator, n_boot: int) -> None:
-    """``r``'s price against ``base``: its variance over ``base``'s times its CPU seconds
-    over the reference's side by side (``seconds_ratio``), with a 95% interval: views
-    resampled, the same views for both, so the variance ratio is paired."""
-    ratio_t = r["seconds_ratio"]
-    r["price"] = r["s2"] / base["s2"] * ratio_t
-    draws = []
-    for _ in range(n_boot):
-        pick = rng.integers(0, common, common)
-        s2 = np.mean(np.var(r["y"][pick], axis=1, ddof=1))
-        s2_ref = np.mean(np.var(base["y"][pick], axis=1, ddof=1))
-        draws.append(s2 / s2_ref * ratio_t if s2_ref > 0 else np.nan)
-    r["price_ci"] = np.nanpercentile(draws, [2.5, 97.5]).tolist()
-
-
-def retimed_note(ref: str) -> str:
-    """Whether the reference's world models rerun in a later session reproduced their
-    committed scores (the same CPU model: they should, bit for bit)."""
-    again = [(view, cell_path(ref + RETIMED, view[0], "s0"), cell_path(ref, view[0], "s0"))
-             for view in ns.DESIGN_VIEWS]
-    pairs = [(json.loads(a.read_text()), json.loads(b.read_text()))
-             for _, a, b in again if a.exists() and b.exists()]
-    if not pairs:
-        return ""
-    same = sum(a["score"] == b["score"] for a, b in pairs)
-    return (f"`{ref}` re-timed: {len(pairs)} world models rerun beside the candidates; "
-            f"{same} of {len(pairs)} scores equal their committed cells' bit for bit\n")
-
-
-def cells_table(labels: list[str]) -> str:
-    """Every finished cell, a row a view (the design's progress, whatever is complete)."""
-    cols = [(lab, p.stem.split("_", 1)[1]) for lab in labels
-            for p in sorted((OUT / lab).glob("*.json"))]
-    cols = list(dict.fromkeys(cols))
-    if not cols:
-        return ""
-    lines = ["Finished cells (reward-model start, G = 0; * = a collapsed VAE attempt was "
-             "retried, + = a VAE whose probe missed the target was):", "",
-             "| view | " + " | ".join(f"{lab} {node}" for lab, node in cols) + " |",
-             "|---|" + "---|" * len(cols)]
-    for view in ALL_VIEWS:
-        row = []
-        for lab, node in cols:
-            path = cell_path(lab, view[0], node)
-            rec = json.loads(path.read_text()) if path.exists() else None
-            row.append("" if rec is None else f"{rec['score']:.2f}" + "*" * rec["collapses"]
-                       + "+" * rec.get("probe_misses", 0))
-        if any(row):
-            lines.append(f"| {view[0]} | " + " | ".join(row) + " |")
-    return "\n".join(lines) + "\n"
-
-
-def icc_rows(labels: list[str], seeds: int) -> tuple[str, list[dict]]:
-    """Each budget's ICC over every view where its ``seeds`` world models finished (the
-    split's eight and ``EXTRA_VIEWS``): how much of the score's variance is the view."""
-    rows = []
-    for lab in labels:
-        y, _ = load(lab, [(i, {}) for i in range(seeds)], ALL_VIEWS)
-        if y.shape[0] < 2:
+    A cell qualifies when the two budgets differ only in ``vae_attempts`` and the source's
+    world model ended at an attempt that passed (its failed attempts, collapses plus probe
+    misses, fewer than both budgets' limits): the attempts limit is read only when an
+    attempt fails, so both budgets trained the same VAEs (measured: ``decision-probe6``'s
+    `steep` s0 and s1, computed, equal ``decision-probe``'s to the bit). A derived cell
+    names its source (``derived_from``) and keeps its seconds and time; a cell whose
+    source exhausted its attempts is left to compute."""
+    target, origin = budget_for(label), budget_for(source)
+    mine, theirs = _numbers(target.to_dict()), _numbers(origin.to_dict())
+    differ = {k for k in mine.keys() | theirs.keys() if mine.get(k) != theirs.get(k)}
+    if not differ <= {"vae_attempts"}:
+        raise SystemExit(f"--derive {label}={source}: {label!r} differs from it in "
+                         f"{sorted(differ)}, not only in vae_attempts; nothing derived")
+    limit = min(target.vae_attempts, origin.vae_attempts)
+    written = 0
+    for path in sorted((folder / source).glob("*.json")):
+        rec = json.loads(path.read_text())
+        out = folder / label / path.name
+        if out.exists() or "variant" in rec and rec["variant"] \
+                or rec["collapses"] + rec.get("probe_misses", 0) >= limit:
             continue
-        sp = fs.spread({i: list(row) for i, row in enumerate(y)})
-        rows.append({"budget": lab, "views": int(y.shape[0]), **sp,
-                     "median_score": float(np.median(y))})
-    if not rows:
-        return "", []
-    lines = ["ICC over every view a budget finished (reward-model start, G = 0):", "",
-             "| budget | views | ICC [95% CI] | median score |", "|---|---|---|---|"]
-    lines += [f"| `{r['budget']}` | {r['views']} | {r['icc']:.2f} [{r['icc_low']:.2f}, "
-              f"{r['icc_high']:.2f}] | {r['median_score']:.2f} |" for r in rows]
-    return "\n".join(lines) + "\n", rows
+        out.parent.mkdir(parents=True, exist_ok=True)
+        out.write_text(json.dumps({**rec, "budget": target.to_dict(),
+                                   "derived_from": f"{source}/{path.name}"}, indent=1))
+        written += 1
+    return written
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -421,34 +234,44 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--report-only", action="store_true")
     ap.add_argument("--cpu", default=None, help="tables of this CPU folder's cells "
                     "(with --report-only; default: this machine's CPU)")
+    ap.add_argument("--derive", default="", metavar="LABEL=SOURCE",
+                    help="before computing, take LABEL's cells that are SOURCE's "
+                         "computation bit for bit (budgets differing only in vae_attempts; "
+                         "derive_cells)")
     args = ap.parse_args(argv)
     here = cpu_folder(cpu_model())
     if args.cpu not in (None, here) and not args.report_only:
         raise SystemExit(f"--cpu {args.cpu!r} is another CPU than this machine's ({here!r}): "
                          "its cells can only be read (--report-only)")
-    global OUT
-    OUT = ROOT / (args.cpu or here)
+    args.folder = folder = ROOT / (args.cpu or here)
     args.budgets = [b for b in args.budgets.split(",") if b]
     args.views = [v for v in args.views.split(",") if v]
     known = [v[0] for v in ALL_VIEWS]
     if any(v not in known for v in args.views):
         raise SystemExit(f"unknown views {args.views}; allowed: {', '.join(known)}")
+    if args.derive:
+        label, _, source = args.derive.partition("=")
+        n = derive_cells(folder, label, source)
+        tqdm.write(f"world-noise: {n} {label} cells derived from {source}'s")
     if not args.report_only:
         run_cells(args)
     rng = np.random.default_rng(0)
     text, result = "", {}
     if args.split:
-        part, result["split"] = split_table(rng)
+        part, result["split"] = tables.split_table(folder, rng)
         text += part + "\n"
     if args.budgets:
-        part, result["budgets"] = budget_rows(args.budgets, args.seeds, rng)
+        part, result["budgets"] = tables.budget_rows(folder, args.budgets, args.seeds, rng)
         text += part
-        part, result["icc"] = icc_rows(args.budgets, args.seeds)
+        part, result["icc"] = tables.icc_rows(folder, args.budgets, args.seeds)
         text += "\n" + part
-    text += "\n" + cells_table(list(dict.fromkeys(["standard"] * args.split + args.budgets)))
-    OUT.mkdir(parents=True, exist_ok=True)
-    (OUT / "summary.md").write_text(text)
-    (OUT / "summary.json").write_text(json.dumps(result, indent=1, default=float))
+    # every label's cells, probes of a view or two included
+    labels = list(dict.fromkeys(["standard"] * args.split + args.budgets
+                                + sorted(p.name for p in folder.iterdir() if p.is_dir())))
+    text += "\n" + tables.cells_table(folder, labels)
+    folder.mkdir(parents=True, exist_ok=True)
+    (folder / "summary.md").write_text(text)
+    (folder / "summary.json").write_text(json.dumps(result, indent=1, default=float))
     print(text)
     return 0
 

@@ -89,3 +89,17 @@ def test_a_run_killed_after_a_miss_resumes_to_the_uninterrupted_result(tmp_path,
     assert [m["attempt"] for m in resumed.misses] == [0, 1]
     assert resumed.misses[0]["corner_accuracy"] == whole.misses[0]["corner_accuracy"]
     assert (resumed.latents == whole.latents).all()
+
+
+def test_the_attempts_limit_is_read_only_when_an_attempt_fails(tmp_path, view, scene):
+    """What bench_world_noise.derive_cells assumes: a budget allowing more attempts trains
+    the same VAEs as one allowing fewer, up to the fewer's last."""
+    def world(name, **fields):
+        return _world(view, scene, get_budget("smoke", **fields), tmp_path / name)
+
+    two, three = (world(f"miss{k}", probe_min_accuracy=1.0, vae_attempts=k) for k in (2, 3))
+    assert [m["corner_accuracy"] for m in three.misses[:2]] == \
+        [m["corner_accuracy"] for m in two.misses]
+    assert len(three.misses) == 3 and not (three.latents == two.latents).all()
+    six, plain = world("pass6", vae_attempts=6), world("pass3")
+    assert six.misses == plain.misses == [] and (six.latents == plain.latents).all()

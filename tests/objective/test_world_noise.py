@@ -107,9 +107,13 @@ def test_node_labels_name_the_variant():
 def test_the_decision_budget_is_standard_with_another_vae():
     standard, decision = asdict(get_budget("standard")), asdict(get_budget("decision"))
     differ = {k for k, v in decision.items() if standard[k] != v}
-    assert differ == {"name", "vae_epochs", "vae_kernels"}
+    assert differ == {"name", "vae_epochs", "vae_kernels", "probe_min_accuracy",
+                      "vae_attempts"}
     assert (decision["vae_epochs"], decision["vae_kernels"], decision["vae_ramp_epoch"]) == \
         (8, "fast", 0)  # twice standard's epochs, at its batch and learning rate, no ramp
+    # a VAE that misses the target is retried, up to 6 trainings: the candidate
+    # decision-probe6, whose committed cells priced it (test_world_noise_price.py)
+    assert (decision["probe_min_accuracy"], decision["vae_attempts"]) == (0.6, 6)
     RunSpec(budget=get_budget("decision"))  # its batches fit its data
 
 
@@ -154,31 +158,33 @@ def test_the_committed_split_is_the_one_the_docs_report():
             round(comp["var_mdrnn"], 2), round(comp["var_within"], 2)) == (2.55, 0.99, 0.37, 3.92)
 
 
-def test_the_committed_decision_cells_share_standards_rollouts():
-    pairs = {b: _scores("amd-epyc", b, ["s0", "s1"]) for b in ("standard", "decision")}
+def test_the_committed_decision_noprobe_cells_share_standards_rollouts():
+    pairs = {b: _scores("amd-epyc", b, ["s0", "s1"]) for b in ("standard", "decision-noprobe")}
     within = {b: float(np.mean(np.var(y, axis=1, ddof=1))) for b, y in pairs.items()}
-    assert (round(within["standard"], 2), round(within["decision"], 2)) == (3.72, 0.74)
-    three = {b: _scores("amd-epyc", b, ["s0", "s1", "s2"]) for b in ("standard", "decision")}
+    assert (round(within["standard"], 2), round(within["decision-noprobe"], 2)) == (3.72, 0.74)
+    three = {b: _scores("amd-epyc", b, ["s0", "s1", "s2"])
+             for b in ("standard", "decision-noprobe")}
     within = {b: np.var(y, axis=1, ddof=1) for b, y in three.items()}
-    assert (round(within["standard"].mean(), 2), round(within["decision"].mean(), 2)) == \
+    means = (within["standard"].mean(), within["decision-noprobe"].mean())
+    assert (round(means[0], 2), round(means[1], 2)) == \
         (3.92, 4.27)  # one image-blind decision world model (steep s2) is 3.7 of it
     steep = [v[0] for v in ns.DESIGN_VIEWS].index("steep")
-    assert round(within["decision"][steep] / len(ns.DESIGN_VIEWS), 1) == 3.7
+    assert round(within["decision-noprobe"][steep] / len(ns.DESIGN_VIEWS), 1) == 3.7
     for v in ns.DESIGN_VIEWS:  # the same seeds (hence rollouts), another budget
         recs = [json.loads((CELLS / "amd-epyc" / b / f"{v[0]}_s0.json").read_text())
-                for b in ("standard", "decision")]
+                for b in ("standard", "decision-noprobe")]
         assert recs[0]["seed"] == recs[1]["seed"]
         assert recs[1]["budget"]["vae_epochs"] == 8 and recs[1]["cpu"] == "AMD EPYC"
 
 
 def test_the_probe_rule_changed_no_committed_score_and_kept_steep_s2s_miss():
-    """decision-probe (decision + probe_min_accuracy 0.6) against decision, AMD EPYC: the
-    23 world models whose first VAE passed both checks are decision's to the bit; steep
+    """decision-probe (decision-noprobe + probe_min_accuracy 0.6), AMD EPYC: the 23 world
+    models whose first VAE passed both checks are decision-noprobe's to the bit; steep
     s2's three attempts collapsed, missed (0.42) and collapsed, so the rule kept the miss,
-    which is the VAE decision kept, for 934 CPU s against 412 (docs/fidelity.md)."""
+    which is the VAE decision-noprobe kept, for 934 CPU s against 412 (docs/fidelity.md)."""
     seeds = ["s0", "s1", "s2"]
     assert (_scores("amd-epyc", "decision-probe", seeds)
-            == _scores("amd-epyc", "decision", seeds)).all()
+            == _scores("amd-epyc", "decision-noprobe", seeds)).all()
     steep = json.loads((CELLS / "amd-epyc" / "decision-probe" / "steep_s2.json").read_text())
     assert (steep["collapses"], steep["probe_misses"]) == (2, 1)
     assert steep["budget"]["probe_min_accuracy"] == 0.6
@@ -193,40 +199,3 @@ def test_standard_rerun_in_a_later_session_reproduces_its_committed_cells():
                         for b in ("standard-retimed", "standard"))
         assert again["score"] == first["score"] and again["seed"] == first["seed"]
         assert again["when"] > first["when"]
-
-
-def _bench():
-    import importlib.util
-
-    path = CELLS.parents[1] / "bench_world_noise.py"
-    spec = importlib.util.spec_from_file_location("bench_world_noise", path)
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
-
-
-def test_seconds_are_compared_only_in_pairs_run_side_by_side():
-    bench = _bench()
-
-    def cell(view, seed, when, cpu):
-        return {"view": view, "seed": seed, "when": when, "cpu_seconds": cpu,
-                "wall_seconds": cpu, "cached": False, "timings": {"vae": cpu / 2}}
-
-    ref = [cell("a", 1, "2026-12-21 05:00", 100.0),   # another session: no pair
-           cell("a", 1, "2026-12-21 09:00", 200.0), cell("b", 1, "2026-12-21 09:10", 180.0)]
-    mine = [cell("a", 1, "2026-12-21 09:05", 300.0), cell("b", 1, "2026-12-21 09:20", 270.0),
-            cell("c", 1, "2026-12-21 09:30", 999.0)]  # no reference cell at c
-    assert bench.seconds_ratio(mine, ref) == (285.0 / 190.0, 2)
-    assert bench.seconds_ratio(mine[2:], ref)[1] == 0
-
-
-def test_the_committed_price_pairs_decision_probe_with_the_retimed_standard():
-    bench = _bench()
-    bench.OUT = CELLS / "amd-epyc"
-    _, rows = bench.budget_rows(["standard", "decision", "decision-probe"], 3,
-                                np.random.default_rng(0), n_boot=200)
-    by = {r["budget"]: r for r in rows}
-    assert by["decision"]["pairs"] == 24 and round(by["decision"]["seconds_ratio"], 2) == 1.37
-    assert by["decision-probe"]["pairs"] == 8  # its s0 cells beside standard's rerun
-    assert round(by["decision-probe"]["seconds_ratio"], 2) == 1.21
-    assert round(by["decision-probe"]["price"], 2) == 1.32

@@ -282,19 +282,18 @@ PRESETS: dict[str, Budget] = {
                        popsize=8, checkpoint_every=10, controller_init="reward_model"),
     # Built for decisions (issue 31): standard's rollouts, MDN-RNN and controller, and a
     # VAE trained twice as long (8 epochs at standard's batch 16 and lr) on the fast
-    # kernels (1.73x the images/s at batch 16, the same numbers to rounding). On the AMD
-    # EPYC at 8 views x 3 world models, G = 0: a higher score at every view, 23 of 24
-    # world models close to their view's others and one image-blind, so within-view
-    # variance 4.27 against standard's 3.92 at 1.37x the CPU seconds: price 1.50
-    # [0.15, 3.16], not yet cheaper (benchmarks/bench_world_noise.py, docs/fidelity.md).
-    # Retrying a VAE whose probe missed the target (probe_min_accuracy 0.6, the candidate
-    # decision-probe) changed no score: the image-blind one failed 3 attempts in 3.
-    # The first definition (a batch ramp to 128 at lr 3e-3 from epoch 3) was not less
-    # noisy and its VAE collapsed 5 times in 16: docs/changelog.md.
+    # kernels (1.73x the images/s at batch 16, the same numbers to rounding), retrained
+    # from the next derived seed, up to 6 trainings, when it collapses or its latents miss
+    # the target (held-out probe below 0.6; the committed standard runs' gap). On the AMD
+    # EPYC at 8 views x 3 world models, G = 0: within-view variance 0.62 against
+    # standard's 3.92 at 1.27x the CPU seconds, retries included: price 0.20 [0.07, 0.34]
+    # (benchmarks/bench_world_noise.py, candidate decision-probe6; docs/fidelity.md).
+    # Without the rule one world model in 24 was image-blind (price 1.5); with 3 attempts
+    # it still was. Earlier definitions: docs/changelog.md.
     "decision": Budget(name="decision", rollouts=100, vae_epochs=8, vae_batch=16,
                        mdrnn_epochs=5, lr_patience=2, stop_patience=4, generations=60,
                        popsize=8, checkpoint_every=10, controller_init="reward_model",
-                       vae_kernels="fast"),
+                       vae_kernels="fast", probe_min_accuracy=0.6, vae_attempts=6),
     "smoke": Budget(name="smoke", rollouts=8, vae_epochs=1, mdrnn_epochs=1, vae_batch=32,
                     mdrnn_batch=4, generations=6, popsize=4, eval_every=2,
                     checkpoint_every=2, check_collapse=False),

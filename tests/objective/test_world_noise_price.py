@@ -1,0 +1,110 @@
+"""A world-model budget's price from the committed world-noise cells
+(``benchmarks/world_noise_tables.py``, ``bench_world_noise.derive_cells``): seconds in pairs
+run side by side, retried VAE attempts charged, cells derived only where they are the same
+computation, and the committed prices the docs report (AMD EPYC, docs/fidelity.md)."""
+
+from __future__ import annotations
+
+import importlib.util
+import json
+import shutil
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+BENCH = Path(__file__).resolve().parents[2] / "benchmarks"
+CELLS = BENCH / "fidelity-results" / "world-noise"
+EPYC = CELLS / "amd-epyc"
+
+
+def _module(name: str):
+    sys.path.insert(0, str(BENCH))
+    spec = importlib.util.spec_from_file_location(name, BENCH / f"{name}.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+@pytest.fixture(scope="module")
+def tables():
+    return _module("world_noise_tables")
+
+
+@pytest.fixture(scope="module")
+def bench():
+    return _module("bench_world_noise")
+
+
+def _cell(view, seed, when, cpu, wall=None, failed=0, kept=None):
+    wall = cpu if wall is None else wall
+    return {"view": view, "seed": seed, "when": when, "cpu_seconds": cpu,
+            "wall_seconds": wall, "cached": False, "collapses": failed,
+            "timings": {"vae": (wall if kept is None else kept) / 2,
+                        "rest": (wall if kept is None else kept) / 2}}
+
+
+def test_seconds_are_compared_only_in_pairs_run_side_by_side(tables):
+    ref = [_cell("a", 1, "2026-12-21 05:00", 100.0),   # another session: no pair
+           _cell("a", 1, "2026-12-21 09:00", 200.0), _cell("b", 1, "2026-12-21 09:10", 180.0)]
+    mine = [_cell("a", 1, "2026-12-21 09:05", 300.0), _cell("b", 1, "2026-12-21 09:20", 270.0),
+            _cell("c", 1, "2026-12-21 09:30", 999.0)]  # no reference cell at c
+    assert tables.seconds_ratio(mine, ref) == (285.0 / 190.0, 2)
+    assert tables.seconds_ratio(mine[2:], ref)[1] == 0
+    retried = [_cell("a", 1, "2026-12-21 09:05", 900.0, failed=2, kept=300.0)]
+    assert tables.seconds_ratio(retried, ref)[1] == 0  # charged by the surcharge instead
+
+
+def test_retried_attempts_are_charged_from_the_wall_time_they_took(tables):
+    plain = _cell("a", 1, "2026-12-21 09:00", 200.0)
+    # 600 wall s, 200 of them the kept attempt's stages: two thirds of its CPU were retries
+    retried = _cell("b", 1, "2026-12-21 09:00", 540.0, wall=600.0, failed=2, kept=200.0)
+    assert tables.retry_cpu_seconds(plain) == 0.0
+    assert tables.retry_cpu_seconds(retried) == pytest.approx(360.0)
+    assert tables.attempts_surcharge([plain, retried]) == pytest.approx(740.0 / 380.0)
+    assert tables.attempts_surcharge([plain]) == 1.0
+
+
+def test_the_committed_prices_charge_the_retries(tables):
+    """EPYC, 8 views x 3 world models at G = 0: decision-probe6 (the decision preset) at a
+    fifth of standard's price, its interval below a half; the rule with 3 attempts, whose
+    one image-blind world model stayed, not cheaper than standard."""
+    _, rows = tables.budget_rows(EPYC, ["standard", "decision-noprobe", "decision-probe",
+                                        "decision-probe6"], 3, np.random.default_rng(0),
+                                 n_boot=2000)
+    by = {r["budget"]: r for r in rows}
+    assert by["decision-noprobe"]["pairs"] == 23  # steep s2 retried: no pair
+    assert round(by["decision-probe"]["paired_ratio"], 2) == 1.21
+    assert round(by["decision-probe"]["surcharge"], 2) == 1.11  # steep s2's 934 CPU s
+    assert round(by["decision-probe"]["price"], 2) == 1.46
+    six = by["decision-probe6"]
+    assert (round(six["s2"], 2), round(six["price"], 2)) == (0.62, 0.20)
+    assert six["price_ci"][1] <= 0.5 and six["price"] <= 1 / 3  # issue 31's target
+    assert six["collapses"] == 2 and six["probe_misses"] == 1
+
+
+def test_derived_cells_are_the_sources_own_and_exhausted_ones_are_left(tmp_path, bench):
+    shutil.copytree(EPYC / "decision-probe", tmp_path / "decision-probe")
+    assert bench.derive_cells(tmp_path, "decision-probe6", "decision-probe") == 23
+    derived = sorted((tmp_path / "decision-probe6").glob("*.json"))
+    assert "steep_s2.json" not in {p.name for p in derived}  # 3 attempts failed: computed
+    for p in derived:
+        mine, source = json.loads(p.read_text()), json.loads(
+            (EPYC / "decision-probe" / p.name).read_text())
+        assert mine["score"] == source["score"] and mine["budget"]["vae_attempts"] == 6
+        assert mine["derived_from"] == f"decision-probe/{p.name}"
+    assert bench.derive_cells(tmp_path, "decision-probe6", "decision-probe") == 0  # kept
+    with pytest.raises(SystemExit, match="probe_min_accuracy"):
+        bench.derive_cells(tmp_path, "decision-probe", "decision-noprobe")
+
+
+def test_the_committed_derived_cells_match_the_computed_ones():
+    """decision-probe6's steep s0 and s1 were computed, not derived: bit for bit the
+    scores of decision-probe's, as derive_cells assumes of every cell it takes."""
+    for name in ("steep_s0.json", "steep_s1.json"):
+        six = json.loads((EPYC / "decision-probe6" / name).read_text())
+        assert "derived_from" not in six
+        assert six["score"] == json.loads((EPYC / "decision-probe" / name).read_text())["score"]
+    derived = [json.loads(p.read_text()) for p in (EPYC / "decision-probe6").glob("*.json")]
+    assert len(derived) == 24 and sum("derived_from" in c for c in derived) == 21
