@@ -23,6 +23,8 @@ record carried its curve gets it from there.
 
     python -P benchmarks/bench_nested.py --world-seeds 2 --controller-seeds 2   # ~1 h, 2 cores
     python -P benchmarks/bench_nested.py --report-only
+    python -P benchmarks/bench_nested.py --budget decision --world-seeds 2 --controller-seeds 1 \\
+        --against standard        # a budget's whole runs against standard's (confirm_table)
 """
 
 from __future__ import annotations
@@ -217,6 +219,53 @@ def markdown(result: dict) -> str:
         f"{result['cpu']}, {result['when']}\n")
 
 
+def confirm_table(budget: str, against: str, world_seeds: int, n_boot: int = 4000,
+                  seed: int = 0) -> tuple[str, dict]:
+    """``budget``'s whole runs (controller 0 of each world model) against ``against``'s at
+    the same views and world seeds: each budget's within-view variance of the score at
+    every ``GENERATIONS`` truncation (G = 0 is the reward-model start, 60 the score), and
+    the ratio with a 95% interval, views resampled (the same views for both: the ratio
+    is paired by view). The confirmation at 60 generations of a
+    world-model budget priced at G = 0 (``bench_world_noise.py``), one controller a
+    world model, as a study runs."""
+    ys = {}
+    for label in (budget, against):
+        out = OUT / f"nested-{label}"
+        cells = {(v[0], w): json.loads(cell_path(out, v[0], w, 0).read_text())
+                 for v in VIEWS for w in range(world_seeds)}
+        ys[label] = np.array([[[fs.truncated_score(cells[v[0], w]["curve"], g,
+                                                   cells[v[0], w]["start"])
+                                for w in range(world_seeds)] for v in VIEWS]
+                              for g in GENERATIONS])  # (G, V, W)
+    rng = np.random.default_rng(seed)
+    picks = rng.integers(0, len(VIEWS), (n_boot, len(VIEWS)))
+
+    def within(y):  # (..., V, W) -> (...): pooled within-view variance
+        return np.var(y, axis=-1, ddof=1).mean(axis=-1)
+
+    lines = [f"Whole runs, one controller a world model: `{budget}` against `{against}` at "
+             f"{len(VIEWS)} views x {world_seeds} world models (variance ratio, 95% CI by "
+             "resampling views)", "",
+             f"| G | `{budget}` within-view s2 | `{against}` within-view s2 | ratio [95% CI] |",
+             "|---|---|---|---|"]
+    rows = []
+    for i, g in enumerate(GENERATIONS):
+        a, b = ys[budget][i], ys[against][i]
+        boot = within(a[picks]) / within(b[picks])
+        lo, hi = np.percentile(boot[np.isfinite(boot)], [2.5, 97.5])
+        rows.append({"generations": g, "s2": float(within(a)), "s2_ref": float(within(b)),
+                     "ratio": float(within(a) / within(b)), "ci": [float(lo), float(hi)]})
+        lines.append(f"| {g} | {within(a):.2f} | {within(b):.2f} | "
+                     f"{within(a) / within(b):.2f} [{lo:.2f}, {hi:.2f}] |")
+    means = {lab: dict(zip([v[0] for v in VIEWS], y[-1].mean(axis=1).round(2).tolist(),
+                           strict=True)) for lab, y in ys.items()}
+    lines += ["", f"View means at {GENERATIONS[-1]} generations: " + "; ".join(
+        f"`{lab}` " + ", ".join(f"{k} {v:.2f}" for k, v in m.items())
+        for lab, m in means.items())]
+    return "\n".join(lines) + "\n", {"rows": rows, "view_means": means,
+                                     "world_seeds": world_seeds}
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--world-seeds", type=int, default=2)
@@ -225,11 +274,20 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--n-jobs", type=int, default=2)
     ap.add_argument("--runs-dir", default="runs")
     ap.add_argument("--report-only", action="store_true")
+    ap.add_argument("--against", default="", metavar="BUDGET",
+                    help="with --controller-seeds 1: the budget's whole runs against this "
+                         "budget's at the same views and world seeds (confirm_table)")
     args = ap.parse_args(argv)
     out = OUT / f"nested-{args.budget}"
     out.mkdir(parents=True, exist_ok=True)
     if not args.report_only:
         run_cells(args, out)
+    if args.against:
+        text, result = confirm_table(args.budget, args.against, args.world_seeds)
+        (out / f"confirm-vs-{args.against}.md").write_text(text)
+        (out / f"confirm-vs-{args.against}.json").write_text(json.dumps(result, indent=1))
+        print(text)
+        return 0
     cells = load_cells(out, args.world_seeds, args.controller_seeds)
     result = analyse(cells, args.world_seeds, args.controller_seeds,
                      get_budget(args.budget).generations)

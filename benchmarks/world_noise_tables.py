@@ -47,6 +47,17 @@ def load(folder: Path, label: str, nodes: list[tuple], views: tuple = ns.DESIGN_
     return np.array(rows, dtype=float).reshape(-1, len(nodes)), recs
 
 
+def plain_cells(folder: Path, label: str) -> list[dict]:
+    """Every plain world model of ``label`` (seeds s0, s1, ...; not the split's variants,
+    whose linked stages make their seconds partial), each with its ``view``."""
+    cells = []
+    for path in sorted((folder / label).glob("*_s*.json")):
+        view, node = path.stem.split("_", 1)
+        if node[1:].isdigit():
+            cells.append({**json.loads(path.read_text()), "view": view})
+    return cells
+
+
 def split_table(folder: Path, rng: np.random.Generator) -> tuple[str, dict]:
     # the whole design, or the one before s2 where that covers more views
     full = load(folder, "standard", list(ns.NODES))
@@ -162,13 +173,17 @@ def budget_rows(folder: Path, labels: list[str], seeds: int, rng: np.random.Gene
     if common < 2:
         return "budgets: fewer than two views finished for every budget\n", []
     ref = labels[0]
-    ref_timed = data[ref][1] + load(folder, ref + RETIMED, [(0, {})])[1]
+    timed = {lab: plain_cells(folder, lab) for lab in labels}
+    ref_timed = timed[ref] + plain_cells(folder, ref + RETIMED)
     rows = []
     for lab in labels:
         y, recs = data[lab][0][:common], data[lab][1][:common * seeds]
         t, t_mean = cpu_seconds(recs)
-        ratio, pairs = (1.0, len(recs)) if lab == ref else seconds_ratio(recs, ref_timed)
-        surcharge = attempts_surcharge(recs) / (attempts_surcharge(data[ref][1]) or 1.0)
+        # seconds from every plain cell of both, seeds beyond the table's included: a pair
+        # needs only the same view and seed run side by side
+        ratio, pairs = ((1.0, len(recs)) if lab == ref
+                        else seconds_ratio(timed[lab], ref_timed))
+        surcharge = attempts_surcharge(timed[lab]) / (attempts_surcharge(timed[ref]) or 1.0)
         groups = {i: list(row) for i, row in enumerate(y)}
         rows.append({"budget": lab, "views": common, "world_models": int(y.size),
                      **fs.noise_cost(groups, t), "spread": fs.spread(groups),

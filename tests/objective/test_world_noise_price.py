@@ -37,6 +37,11 @@ def bench():
     return _module("bench_world_noise")
 
 
+@pytest.fixture(scope="module")
+def bench_nested():
+    return _module("bench_nested")
+
+
 def _cell(view, seed, when, cpu, wall=None, failed=0, kept=None):
     wall = cpu if wall is None else wall
     return {"view": view, "seed": seed, "when": when, "cpu_seconds": cpu,
@@ -108,3 +113,27 @@ def test_the_committed_derived_cells_match_the_computed_ones():
         assert six["score"] == json.loads((EPYC / "decision-probe" / name).read_text())["score"]
     derived = [json.loads(p.read_text()) for p in (EPYC / "decision-probe6").glob("*.json")]
     assert len(derived) == 24 and sum("derived_from" in c for c in derived) == 21
+
+
+def test_the_xeon_cells_price_decision_at_two_world_models_a_view(tables):
+    """Intel Xeon with AMX, 8 views x s0, s1 at G = 0 (docs/fidelity.md): decision's
+    within-view variance about a quarter of standard's there too, one VAE retried (hidden
+    s0, whose probe read the corner at 0.496), and the ramp's price charged its 5
+    collapsed attempts."""
+    xeon = CELLS / "intel-xeon-processor"
+    _, rows = tables.budget_rows(xeon, ["standard", "decision-ramp", "decision"], 2,
+                                 np.random.default_rng(0), n_boot=2000)
+    by = {r["budget"]: r for r in rows}
+    assert (round(by["standard"]["s2"], 2), round(by["decision"]["s2"], 2)) == (4.08, 1.06)
+    assert by["decision"]["probe_misses"] == 1 and by["decision-ramp"]["collapses"] == 5
+    assert by["decision"]["pairs"] >= 2  # s2 cells run side by side with standard's
+    assert by["decision-ramp"]["surcharge"] > 1.1
+
+
+def test_the_confirmation_reads_whole_runs_of_both_budgets(bench_nested):
+    text, result = bench_nested.confirm_table("decision", "standard", 2, n_boot=500)
+    rows = {r["generations"]: r for r in result["rows"]}
+    assert set(rows) == set(bench_nested.GENERATIONS)
+    for r in rows.values():
+        assert r["ci"][0] <= r["ratio"] <= r["ci"][1] and r["s2"] > 0 and r["s2_ref"] > 0
+    assert "| 60 |" in text and set(result["view_means"]) == {"decision", "standard"}
