@@ -33,6 +33,8 @@ are only valid within one CPU. Tables for another CPU's cells: ``--cpu <folder>`
     python -P benchmarks/bench_world_noise.py --split                     # 40 world models
     python -P benchmarks/bench_world_noise.py --budgets standard,decision --seeds 3
     python -P benchmarks/bench_world_noise.py --split --budgets standard,decision --report-only
+    python -P benchmarks/bench_world_noise.py --budgets standard,decision-probe6 --seeds 3 \\
+        --derive decision-probe6=decision-probe --report-only --cpu amd-epyc
 """
 
 from __future__ import annotations
