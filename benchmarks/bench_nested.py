@@ -231,6 +231,11 @@ def confirm_table(budget: str, against: str, world_seeds: int, n_boot: int = 400
     ys = {}
     for label in (budget, against):
         out = OUT / f"nested-{label}"
+        missing = [cell_path(out, v[0], w, 0).name for v in VIEWS for w in range(world_seeds)
+                   if not cell_path(out, v[0], w, 0).exists()]
+        if missing:
+            raise SystemExit(f"--against: {out} lacks {', '.join(missing)}; run "
+                             f"--budget {label} --world-seeds {world_seeds} first")
         cells = {(v[0], w): json.loads(cell_path(out, v[0], w, 0).read_text())
                  for v in VIEWS for w in range(world_seeds)}
         ys[label] = np.array([[[fs.truncated_score(cells[v[0], w]["curve"], g,

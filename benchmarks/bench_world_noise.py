@@ -252,7 +252,10 @@ def main(argv: list[str] | None = None) -> int:
     if any(v not in known for v in args.views):
         raise SystemExit(f"unknown views {args.views}; allowed: {', '.join(known)}")
     if args.derive:
-        label, _, source = args.derive.partition("=")
+        label, sep, source = args.derive.partition("=")
+        if not (sep and label and source):
+            raise SystemExit(f"--derive {args.derive!r}: expected LABEL=SOURCE, e.g. "
+                             "decision-probe6=decision-probe")
         n = derive_cells(folder, label, source)
         tqdm.write(f"world-noise: {n} {label} cells derived from {source}'s")
     if not args.report_only:
