@@ -68,10 +68,12 @@ def cpu_folder(model: str) -> str:
 
 #: the sweep's candidate world models: ``standard`` with these fields changed (its
 #: controller unchanged); a preset's name works too. The ``decision`` preset is the
-#: candidate ``decision-probe6``; its earlier definitions keep their cells under their own
-#: labels: ``decision-ramp`` (a batch ramp to 128 at lr 3e-3 from epoch 3, Xeon) and
+#: candidate ``decision-probe6`` with the miss judged against the pixels
+#: (``probe_reference``); its earlier definitions keep their cells under their own
+#: labels: ``decision-ramp`` (a batch ramp to 128 at lr 3e-3 from epoch 3, Xeon),
 #: ``decision-noprobe`` (8 epochs on the fast kernels, no probe rule: the EPYC's cells
-#: that were the folder ``decision``).
+#: that were the folder ``decision``) and ``decision-probe6`` (the absolute threshold:
+#: the Xeon's cells that were the folder ``decision``).
 CANDIDATES: dict[str, dict] = {
     "decision-ramp": {"vae_epochs": 8, "vae_kernels": "fast", "vae_ramp_epoch": 3},
     "decision-noprobe": {"vae_epochs": 8, "vae_kernels": "fast"},
@@ -189,26 +191,31 @@ def run_cells(args: argparse.Namespace) -> None:
 def derive_cells(folder: Path, label: str, source: str) -> int:
     """Write ``label``'s cells that are ``source``'s computation bit for bit; how many.
 
-    A cell qualifies when the two budgets differ only in ``vae_attempts`` and the source's
-    world model ended at an attempt that passed (its failed attempts, collapses plus probe
-    misses, fewer than both budgets' limits): the attempts limit is read only when an
-    attempt fails, so both budgets trained the same VAEs (measured: ``decision-probe6``'s
-    `steep` s0 and s1, computed, equal ``decision-probe``'s to the bit). A derived cell
+    A cell qualifies when the two budgets differ only in ``vae_attempts`` and
+    ``probe_reference`` and the source's world model ended at an attempt that passed (its
+    failed attempts, collapses plus probe misses, fewer than both budgets' limits), with
+    no probe miss where the references differ: the attempts limit is read only when an
+    attempt fails, and the pixel reference only below ``probe_min_accuracy``, so both
+    budgets trained the same VAEs (measured: ``decision-probe6``'s `steep` s0 and s1,
+    computed, equal ``decision-probe``'s to the bit). A derived cell
     names its source (``derived_from``) and keeps its seconds and time; a cell whose
     source exhausted its attempts is left to compute."""
     target, origin = budget_for(label), budget_for(source)
     mine, theirs = _numbers(target.to_dict()), _numbers(origin.to_dict())
     differ = {k for k in mine.keys() | theirs.keys() if mine.get(k) != theirs.get(k)}
-    if not differ <= {"vae_attempts"}:
+    if not differ <= {"vae_attempts", "probe_reference"}:
         raise SystemExit(f"--derive {label}={source}: {label!r} differs from it in "
-                         f"{sorted(differ)}, not only in vae_attempts; nothing derived")
+                         f"{sorted(differ)}, not only in vae_attempts and probe_reference; "
+                         "nothing derived")
     limit = min(target.vae_attempts, origin.vae_attempts)
+    misses_allowed = "probe_reference" not in differ
     written = 0
     for path in sorted((folder / source).glob("*.json")):
         rec = json.loads(path.read_text())
         out = folder / label / path.name
         if out.exists() or "variant" in rec and rec["variant"] \
-                or rec["collapses"] + rec.get("probe_misses", 0) >= limit:
+                or rec["collapses"] + rec.get("probe_misses", 0) >= limit \
+                or rec.get("probe_misses", 0) and not misses_allowed:
             continue
         out.parent.mkdir(parents=True, exist_ok=True)
         out.write_text(json.dumps({**rec, "budget": target.to_dict(),

@@ -7,6 +7,7 @@ threshold of 1.0 makes every attempt miss, on any CPU.
 
 from __future__ import annotations
 
+import numpy as np
 import pytest
 
 from vpopt.objective import pipeline, stages
@@ -103,3 +104,41 @@ def test_the_attempts_limit_is_read_only_when_an_attempt_fails(tmp_path, view, s
     assert len(three.misses) == 3 and not (three.latents == two.latents).all()
     six, plain = world("pass6", vae_attempts=6), world("pass3")
     assert six.misses == plain.misses == [] and (six.latents == plain.latents).all()
+
+
+def _latent_probe(accuracy):
+    return {"corner_accuracy": accuracy, "chance": 0.25}
+
+
+@pytest.mark.parametrize("shows, passes", [(True, False), (False, True)])
+def test_a_miss_is_judged_against_what_the_pixels_show(shows, passes, painted):
+    """``probe_reference = "pixels"``: 0.5 is a miss where the frames show the corner
+    (the pixels read 1.0: 0.5 < 0.6 x 1.0) and not where they hide it (near chance)."""
+    from vpopt.objective.vae_attempts import reads_target
+
+    frames, corners = painted(52, 3, shows)
+    data, train, held = {"frames": frames, "corners": corners}, np.arange(40), np.arange(40, 52)
+    budget = get_budget("decision")
+    assert budget.probe_reference == "pixels"
+    probe = _latent_probe(0.5)
+    assert reads_target(probe, data, train, held, budget) is passes
+    assert 0.6 * probe["pixel_corner_accuracy"] > 0.5 if shows else \
+        probe["pixel_corner_accuracy"] < 0.5 / 0.6
+    absolute = get_budget("decision", probe_reference="none")
+    assert reads_target(_latent_probe(0.5), data, train, held, absolute) is False
+    # above the threshold the pixel probe never runs: the record keeps its old bytes
+    above = _latent_probe(0.6)
+    assert reads_target(above, data, train, held, budget) and set(above) == {
+        "corner_accuracy", "chance"}
+
+
+def test_a_real_run_misses_only_below_what_its_frames_show(tmp_path, view, scene):
+    budget = get_budget("smoke", probe_min_accuracy=1.0, probe_reference="pixels",
+                        vae_attempts=2)
+    wm = _world(view, scene, budget, tmp_path)
+    assert wm.misses, "one smoke epoch reads the corner below its frames' pixels"
+    for miss in wm.misses:
+        assert miss["corner_accuracy"] < miss["pixel_corner_accuracy"] <= 1.0
+    with pytest.raises(ValueError, match="probe_reference must be one of none, pixels, "
+                                         "got 'pixel'"):
+        get_budget("smoke", probe_reference="pixel")

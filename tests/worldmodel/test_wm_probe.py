@@ -55,3 +55,15 @@ def test_probe_missing_class_is_a_clear_error():
         probe_latents(z, c[:-1], t, z, c, t)
     out = probe_latents(z[keep], c[keep], t[keep], z[keep], c[keep], t[keep], n_classes=None)
     assert out["chance"] == pytest.approx(1 / 3)
+
+
+def test_pixel_probe_reads_a_corner_the_frames_show_and_not_one_they_hide(painted):
+    from vpopt.worldmodel.probe import probe_pixels
+
+    shown = probe_pixels(*painted(40, 0), *painted(12, 1), components=16)
+    assert shown["corner_accuracy"] == 1.0 and shown["chance"] == 0.25
+    assert (shown["n_train"], shown["n_heldout"], shown["components"]) == (160, 48, 16)
+    hidden = probe_pixels(*painted(40, 0, False), *painted(40, 1, False), components=16)
+    assert hidden["corner_accuracy"] < 0.45  # chance 0.25; 160 held-out frames
+    with pytest.raises(ValueError, match="do not describe the same"):
+        probe_pixels(*painted(8, 0), painted(4, 1)[0], np.arange(3))

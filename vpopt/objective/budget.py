@@ -20,6 +20,8 @@ from vpopt.config import doc, replace_checked
 CONTROLLER_TRAINING = ("real", "dream")
 #: where CMA-ES starts; repeated from ``vpopt.objective.warmstart.INITS`` (no torch import)
 CONTROLLER_INITS = ("zero", "reward_model")
+#: what a VAE's latent corner accuracy is judged against (``Budget.probe_reference``)
+PROBE_REFERENCES = ("none", "pixels")
 #: the settings ``vpopt.worldmodel.compute`` resolves, repeated so that reading a budget
 #: (every CLI's --help) does not import torch; a test checks the two agree
 DEVICES = ("auto", "cpu", "cuda")
@@ -66,6 +68,13 @@ class Budget:
         "chance 0.25) below this accuracy, as a collapsed one is; if every attempt misses, "
         "the run keeps the latest (vpopt/objective/vae_attempts.py). 0: never",
         default=0.0,
+    )
+    probe_reference: str = doc(
+        "what probe_min_accuracy is judged against: none (the accuracy itself) or pixels "
+        "(probe_min_accuracy times what a linear probe on the same frames' pixels reads, "
+        "so a view that hides the target is not retrained for what it cannot show; "
+        "vpopt.worldmodel.probe.probe_pixels)",
+        default="none",
     )
     vae_attempts: int = doc(
         "VAE trainings a run may try: a collapsed VAE (or one whose probe missed the "
@@ -182,6 +191,9 @@ class Budget:
         if not 0.0 <= self.probe_min_accuracy <= 1.0:
             raise ValueError(f"budget.probe_min_accuracy must be in [0, 1] (an accuracy), "
                              f"got {self.probe_min_accuracy!r}")
+        if self.probe_reference not in PROBE_REFERENCES:
+            raise ValueError(f"budget.probe_reference must be one of "
+                             f"{', '.join(PROBE_REFERENCES)}, got {self.probe_reference!r}")
         if not 0.0 < self.init_ridge <= 1e6:
             raise ValueError(f"budget.init_ridge must be in (0, 1e6], got {self.init_ridge!r}")
         if self.device not in DEVICES:
@@ -284,7 +296,9 @@ PRESETS: dict[str, Budget] = {
     # VAE trained twice as long (8 epochs at standard's batch 16 and lr) on the fast
     # kernels (1.73x the images/s at batch 16, the same numbers to rounding), retrained
     # from the next derived seed, up to 6 trainings, when it collapses or its latents miss
-    # the target (held-out probe below 0.6; the committed standard runs' gap). On the AMD
+    # the target (held-out probe below 0.6, and below 0.6 of what the same frames' pixels
+    # read, so a view that hides the target is not retrained; the committed standard
+    # runs' gap). On the AMD
     # EPYC at 8 views x 3 world models, G = 0: within-view variance 0.62 against
     # standard's 3.92 at 1.27x the CPU seconds, retries included: price 0.20 [0.07, 0.34]
     # (benchmarks/bench_world_noise.py, candidate decision-probe6; docs/fidelity.md).
@@ -293,7 +307,8 @@ PRESETS: dict[str, Budget] = {
     "decision": Budget(name="decision", rollouts=100, vae_epochs=8, vae_batch=16,
                        mdrnn_epochs=5, lr_patience=2, stop_patience=4, generations=60,
                        popsize=8, checkpoint_every=10, controller_init="reward_model",
-                       vae_kernels="fast", probe_min_accuracy=0.6, vae_attempts=6),
+                       vae_kernels="fast", probe_min_accuracy=0.6, probe_reference="pixels",
+                       vae_attempts=6),
     "smoke": Budget(name="smoke", rollouts=8, vae_epochs=1, mdrnn_epochs=1, vae_batch=32,
                     mdrnn_batch=4, generations=6, popsize=4, eval_every=2,
                     checkpoint_every=2, check_collapse=False),

@@ -27,7 +27,7 @@ from vpopt.scene.viewpoint import Viewpoint
 from vpopt.worldmodel.checkpoint import CorruptCheckpointError, load_checkpoint, save_checkpoint
 from vpopt.worldmodel.compute import FrameEncoder
 from vpopt.worldmodel.mdrnn import MDRNN
-from vpopt.worldmodel.probe import probe_latents
+from vpopt.worldmodel.probe import probe_latents, probe_pixels
 from vpopt.worldmodel.train_mdrnn import train_mdrnn
 from vpopt.worldmodel.train_vae import train_vae
 from vpopt.worldmodel.vae import VAE
@@ -112,6 +112,14 @@ def probe(z: np.ndarray, data: dict, train_idx: np.ndarray, held_idx: np.ndarray
     corners = np.repeat(data["corners"][:, None], T, axis=1)
     return probe_latents(z[train_idx], corners[train_idx], data["tips"][train_idx],
                          z[held_idx], corners[held_idx], data["tips"][held_idx], n_classes=None)
+
+
+def pixel_probe(data: dict, train_idx: np.ndarray, held_idx: np.ndarray) -> dict:
+    """What the run's frames show: the corner probe on their pixels (held-out rollouts;
+    ``vpopt.worldmodel.probe.probe_pixels``), the reference of ``probe_reference``."""
+    frames, corners = data["frames"], data["corners"]
+    return probe_pixels(frames[train_idx], corners[train_idx], frames[held_idx],
+                        corners[held_idx])
 
 
 def mdrnn_stage(run_dir: Path, z: np.ndarray, data: dict, train_idx: np.ndarray,

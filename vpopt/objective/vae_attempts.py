@@ -8,7 +8,10 @@ A VAE attempt fails in one of two ways:
   accuracy of the latent probe (``vpopt.worldmodel.probe``: which of the target's corners)
   below the budget's ``probe_min_accuracy``. At 0, every preset's value but
   ``decision``'s, no attempt can miss, and a run trains exactly what it trained before
-  this rule existed.
+  this rule existed. With ``probe_reference = "pixels"`` (``decision``) the threshold is
+  relative to what the view shows: an attempt misses only when its accuracy is also below
+  ``probe_min_accuracy`` times the pixel probe's on the same frames (``reads_target``),
+  so a camera whose obstacle hides the target is not retrained for what it cannot show.
 
 A failed attempt is retrained from the next derived seed (attempt ``k > 0``: the VAE
 stream's child keyed ``(k,)``, ``attempt_seed``), at most ``budget.vae_attempts``
@@ -98,7 +101,7 @@ def train_vae_attempts(run_dir: Path, data: dict, train_idx: np.ndarray,
             continue
         z = stages.latents(vae, data["frames"], budget)
         probe = stages.probe(z, data, train_idx, held_idx)
-        found = probe["corner_accuracy"] >= budget.probe_min_accuracy
+        found = reads_target(probe, data, train_idx, held_idx, budget)
         if found or prior.get("kept") or attempt == budget.vae_attempts - 1:
             if not found and not prior.get("kept"):
                 misses.append(_miss(attempt, meta, probe))
@@ -111,10 +114,28 @@ def train_vae_attempts(run_dir: Path, data: dict, train_idx: np.ndarray,
                              collapses, misses)
 
 
+def reads_target(probe: dict, data: dict, train_idx: np.ndarray, held_idx: np.ndarray,
+                 budget: Budget) -> bool:
+    """Does the attempt pass the miss check? ``probe_reference = "pixels"``: an accuracy
+    below ``probe_min_accuracy`` still passes when it is at least ``probe_min_accuracy``
+    times what the frames' pixels read (``stages.pixel_probe``, written into ``probe`` as
+    ``pixel_corner_accuracy``). The pixel probe runs only below the threshold, so an
+    attempt that passes outright trains and records exactly what it did without it."""
+    if probe["corner_accuracy"] >= budget.probe_min_accuracy:
+        return True
+    if budget.probe_reference == "none":
+        return False
+    shown = stages.pixel_probe(data, train_idx, held_idx)["corner_accuracy"]
+    probe["pixel_corner_accuracy"] = shown
+    return probe["corner_accuracy"] >= budget.probe_min_accuracy * shown
+
+
 def _miss(attempt: int, meta: dict, probe: dict) -> dict:
+    shown = {"pixel_corner_accuracy": float(probe["pixel_corner_accuracy"])
+             } if "pixel_corner_accuracy" in probe else {}
     return {"attempt": attempt, "seconds": float(meta["seconds"]),
             "corner_accuracy": float(probe["corner_accuracy"]),
-            "chance": float(probe["chance"])}
+            "chance": float(probe["chance"]), **shown}
 
 
 def _keep_latest_miss(run_dir: Path, data: dict, train_idx: np.ndarray,

@@ -92,3 +92,44 @@ def probe_latents(
         "n_train": int(len(z_tr)),
         "n_heldout": int(len(z_ho)),
     }
+
+
+def probe_pixels(
+    frames_train: Any, corners_train: Any, frames_heldout: Any, corners_heldout: Any,
+    *, components: int = 64, max_iter: int = 2000,
+) -> dict[str, float]:
+    """What the frames *show*: the corner probe of :func:`probe_latents` on pixels.
+
+    ``frames`` uint8 ``(R, T, 3, S, S)`` with ``corners`` ``(R,)``, or per frame
+    ``(N, 3, S, S)`` with ``(N,)``. ``PCA(components, whiten=True)`` is fitted on the
+    training frames (unsupervised; ``random_state`` 0), then the same
+    ``StandardScaler + LogisticRegression`` as the latent probe, scored on the held-out
+    frames. A view whose obstacle hides the target reads it near chance here too, so a
+    VAE's accuracy can be judged against what its camera could give it
+    (``vpopt.objective.vae_attempts``, ``budget.probe_reference = "pixels"``). BLAS runs
+    on one thread: the accuracy does not depend on how many processes share the machine.
+    Returns ``{"corner_accuracy", "chance", "components", "n_train", "n_heldout"}``.
+    """
+    from sklearn.decomposition import PCA
+    from threadpoolctl import threadpool_limits
+
+    def flat(frames: Any, corners: Any) -> tuple[np.ndarray, np.ndarray]:
+        x, c = np.asarray(frames), np.asarray(corners).reshape(-1)
+        if x.ndim == 5:
+            c = np.repeat(c, x.shape[1]) if len(c) == x.shape[0] else c
+            x = x.reshape(-1, *x.shape[2:])
+        if x.ndim != 4 or len(x) != len(c) or len(x) == 0:
+            raise ValueError(f"frames {np.shape(frames)} and corners {np.shape(corners)} do "
+                             "not describe the same (non-empty) frames")
+        return x.reshape(len(x), -1).astype(np.float32) / np.float32(255.0), c
+    x_tr, c_tr = flat(frames_train, corners_train)
+    x_ho, c_ho = flat(frames_heldout, corners_heldout)
+    k = _check_classes(c_tr.astype(np.int64), c_ho.astype(np.int64), None)
+    n_comp = min(components, len(x_tr) - 1, x_tr.shape[1])
+    with threadpool_limits(limits=1):
+        pca = PCA(n_comp, whiten=True, svd_solver="randomized", random_state=0)
+        clf = make_pipeline(StandardScaler(), LogisticRegression(max_iter=max_iter))
+        clf.fit(pca.fit_transform(x_tr), c_tr)
+        accuracy = float(np.mean(clf.predict(pca.transform(x_ho)) == c_ho))
+    return {"corner_accuracy": accuracy, "chance": 1.0 / k, "components": int(n_comp),
+            "n_train": int(len(x_tr)), "n_heldout": int(len(x_ho))}
