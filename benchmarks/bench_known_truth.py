@@ -1,8 +1,9 @@
 """The known-truth study's targets, read off the two committed reports (issue 23).
 
-``reports/occluded-standard`` (the plain sphere study) and ``reports/occluded-mf`` (the
-multi-fidelity one) answer the same question on ``scenes/occluded-wall.toml``, where a
-wall hides targets from a known region. Nothing is computed here: every figure comes
+``reports/occluded-standard`` (the plain sphere study), ``reports/occluded-mf`` (the
+multi-fidelity one) and ``reports/occluded-decision-mf`` (the multi-fidelity one at the
+``decision`` budget, issue 31) answer the same question on ``scenes/occluded-wall.toml``,
+where a wall hides targets from a known region. Nothing is computed here: every figure comes
 from what ``vpopt report`` wrote (``best.json``, ``known_truth.json``, ``runs.csv``), so
 the table is what a reviewer gets from the committed files. Per study:
 
@@ -36,7 +37,8 @@ from vpopt.report.provenance import compute_spent
 ROOT = Path(__file__).resolve().parents[1]
 OUT = Path(__file__).resolve().parent / "known-truth-results"
 STUDIES = {"plain": ROOT / "reports" / "occluded-standard",
-           "multi-fidelity": ROOT / "reports" / "occluded-mf"}
+           "multi-fidelity": ROOT / "reports" / "occluded-mf",
+           "multi-fidelity at decision": ROOT / "reports" / "occluded-decision-mf"}
 STAGES = ("screen", "search", "confirm", "check")
 
 
@@ -150,6 +152,18 @@ def run_counts(results: dict[str, dict[str, Any]]) -> dict[str, float] | None:
             "search": mapping["mf"] / mapping["plain"]}
 
 
+def decision_ratio(results: dict[str, dict[str, Any]]) -> str | None:
+    """The study at ``decision`` against ``occluded-mf`` (issue 31's target: <= 1/3 of
+    its CPU seconds, screen included), or ``None`` while either is missing."""
+    mf, dec = results["multi-fidelity"], results["multi-fidelity at decision"]
+    if "missing" in mf or "missing" in dec or dec["decision"] is None:
+        return None
+    r = dec["total_cpu_s"] / mf["total_cpu_s"]
+    return (f"multi-fidelity at decision / multi-fidelity at standard CPU seconds: {r:.2f} "
+            f"({dec['total_cpu_s']:,.0f} against {mf['total_cpu_s']:,.0f}; target <= 0.33: "
+            f"{'met' if r <= 1 / 3 else 'not met'})")
+
+
 def main() -> None:
     results = {name: read_study(folder) for name, folder in STUDIES.items()}
     text = table(results)
@@ -164,6 +178,9 @@ def main() -> None:
         text += (f"\n\ndecision-rung runs: {counts['mf_runs']} against {counts['plain_runs']}, "
                  f"{counts['total']:.2f} in all, {counts['search']:.2f} for the mapping "
                  "stages (the screen's pixel-probe runs apart)")
+    at_decision = decision_ratio(results)
+    if at_decision is not None:
+        text += "\n\n" + at_decision
     print(text)
     OUT.mkdir(exist_ok=True)
     (OUT / "known-truth.md").write_text(text + "\n")

@@ -31,6 +31,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import sys
 import time
 from pathlib import Path
 
@@ -45,6 +46,9 @@ from vpopt.objective.budget import get_budget
 from vpopt.scene.config import SceneConfig
 from vpopt.scene.files import load_scene
 from vpopt.scene.viewpoint import Viewpoint
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from world_noise_tables import finished  # noqa: E402
 
 OUT = Path(__file__).resolve().parent / "fidelity-results"
 #: (label, scene, pan, tilt): the paper's a, c, f, a steep view, one behind the arm, and
@@ -68,7 +72,7 @@ def run_cells(args: argparse.Namespace, out: Path) -> None:
     budget, seeds = get_budget(args.budget), seed_list(0, args.world_seeds)
     cells = [(v, w, c) for c in range(args.controller_seeds)
              for w in range(args.world_seeds) for v in VIEWS]
-    todo = [x for x in cells if not cell_path(out, x[0][0], x[1], x[2]).exists()]
+    todo = [x for x in cells if not finished(cell_path(out, x[0][0], x[1], x[2]), budget)]
     tqdm.write(f"nested: {len(VIEWS)} views x {args.world_seeds} world seeds x "
                f"{args.controller_seeds} controller seeds at {budget.name}, {len(todo)} to run")
 
@@ -76,7 +80,8 @@ def run_cells(args: argparse.Namespace, out: Path) -> None:
         scene = SceneConfig() if v[1] == "paper" else load_scene(v[1])
         spec = RunSpec(scene=scene, budget=budget, runs_dir=args.runs_dir)
         rec = nested_run(spec, Viewpoint(v[2], v[3]), seeds[w], c, budget)
-        rec.update(cpu=cpu_model(), when=time.strftime("%Y-%m-%d %H:%M"))
+        rec.update(cpu=cpu_model(), when=time.strftime("%Y-%m-%d %H:%M"),
+                   budget=budget.to_dict())
         cell_path(out, v[0], w, c).write_text(json.dumps(rec, indent=1))
     with tqdm(total=len(todo), desc="nested", unit="run") as bar:
         for _ in Parallel(n_jobs=args.n_jobs, return_as="generator")(

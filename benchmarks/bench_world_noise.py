@@ -56,7 +56,7 @@ from vpopt.objective.budget import Budget, get_budget
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 import world_noise_tables as tables  # noqa: E402
-from world_noise_tables import ALL_VIEWS, RETIMED, cell_path  # noqa: E402
+from world_noise_tables import ALL_VIEWS, RETIMED, cell_path, finished, numbers  # noqa: E402
 
 ROOT = Path(__file__).resolve().parent / "fidelity-results" / "world-noise"
 
@@ -156,24 +156,6 @@ def todo_cells(args: argparse.Namespace) -> list[tuple]:
     return out
 
 
-def finished(path: Path, budget: Budget) -> bool:
-    """Whether ``path`` holds this budget's cell. A cell of another budget under the same
-    name (a preset whose numbers changed) is refused, never silently reused; one of the
-    same numbers under another name (a candidate since promoted) is this budget's."""
-    if not path.exists():
-        return False
-    recorded = json.loads(path.read_text())["budget"]
-    # the numbers, not the label: a candidate promoted to a preset keeps its cells
-    if _numbers(recorded) != _numbers(budget.to_dict()):
-        raise SystemExit(f"{path} was computed with another {budget.name!r} budget than "
-                         f"today's; move it aside (a changed preset needs new cells)")
-    return True
-
-
-def _numbers(budget: dict) -> dict:
-    return {k: v for k, v in budget.items() if k != "name"}
-
-
 def run_cells(args: argparse.Namespace) -> None:
     from joblib import Parallel, delayed
 
@@ -201,7 +183,7 @@ def derive_cells(folder: Path, label: str, source: str) -> int:
     names its source (``derived_from``) and keeps its seconds and time; a cell whose
     source exhausted its attempts is left to compute."""
     target, origin = budget_for(label), budget_for(source)
-    mine, theirs = _numbers(target.to_dict()), _numbers(origin.to_dict())
+    mine, theirs = numbers(target.to_dict()), numbers(origin.to_dict())
     differ = {k for k in mine.keys() | theirs.keys() if mine.get(k) != theirs.get(k)}
     if not differ <= {"vae_attempts", "probe_reference"}:
         raise SystemExit(f"--derive {label}={source}: {label!r} differs from it in "

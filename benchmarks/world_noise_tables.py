@@ -34,6 +34,27 @@ def cell_path(folder: Path, budget_label: str, view: str, node: str) -> Path:
     return folder / budget_label / f"{view}_{node}.json"
 
 
+def numbers(budget: dict) -> dict:
+    """A recorded budget without its name: what a cell was computed with."""
+    return {k: v for k, v in budget.items() if k != "name"}
+
+
+def finished(path: Path, budget) -> bool:
+    """Whether ``path`` holds this budget's cell (world-noise or nested). A cell of another
+    budget under the same name (a preset whose numbers changed) is refused, never silently
+    reused; one of the same numbers under another name (a candidate since promoted) is
+    this budget's. A nested cell from before cells recorded their budget is its folder's
+    by name: a preset's redefinition moves the folder aside (``nested-decision-probe6``,
+    docs/changelog.md)."""
+    if not path.exists():
+        return False
+    recorded = json.loads(path.read_text()).get("budget")
+    if recorded is not None and numbers(recorded) != numbers(budget.to_dict()):
+        raise SystemExit(f"{path} was computed with another {budget.name!r} budget than "
+                         f"today's; move it aside (a changed preset needs new cells)")
+    return True
+
+
 def load(folder: Path, label: str, nodes: list[tuple], views: tuple = ns.DESIGN_VIEWS
          ) -> tuple[np.ndarray, list[dict]]:
     """``(V, len(nodes))`` scores over ``views`` and the records; missing views out."""

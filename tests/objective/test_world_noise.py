@@ -108,12 +108,14 @@ def test_the_decision_budget_is_standard_with_another_vae():
     standard, decision = asdict(get_budget("standard")), asdict(get_budget("decision"))
     differ = {k for k, v in decision.items() if standard[k] != v}
     assert differ == {"name", "vae_epochs", "vae_kernels", "probe_min_accuracy",
-                      "vae_attempts"}
+                      "probe_reference", "vae_attempts"}
     assert (decision["vae_epochs"], decision["vae_kernels"], decision["vae_ramp_epoch"]) == \
         (8, "fast", 0)  # twice standard's epochs, at its batch and learning rate, no ramp
     # a VAE that misses the target is retried, up to 6 trainings: the candidate
     # decision-probe6, whose committed cells priced it (test_world_noise_price.py)
     assert (decision["probe_min_accuracy"], decision["vae_attempts"]) == (0.6, 6)
+    # judged against what the frames' pixels show (its third definition, docs/changelog.md)
+    assert decision["probe_reference"] == "pixels"
     RunSpec(budget=get_budget("decision"))  # its batches fit its data
 
 

@@ -89,6 +89,27 @@ def test_the_committed_prices_charge_the_retries(tables):
     assert six["collapses"] == 2 and six["probe_misses"] == 1
 
 
+def test_decisions_cells_are_decision_probe6s_under_the_pixel_reference(tmp_path, bench):
+    """decision (the pixel reference) trained decision-probe6's VAEs at all 24 EPYC cells:
+    23 passed at or above 0.6 (the reference never ran); steep s2's one miss (0.42) stays
+    a miss where its frames' pixels read the corner at 1.0. A cell with a miss is never
+    derived without that check."""
+    cells = sorted((EPYC / "decision").glob("*.json"))
+    assert len(cells) == 24
+    for p in cells:
+        mine = json.loads(p.read_text())
+        source = json.loads((EPYC / "decision-probe6" / p.name).read_text())
+        assert mine["derived_from"] == f"decision-probe6/{p.name}"
+        assert mine["score"] == source["score"]
+        assert mine["budget"]["probe_reference"] == "pixels"
+        check = mine.get("pixel_check")
+        assert (check is not None) == (source["probe_misses"] > 0)
+    steep = json.loads((EPYC / "decision" / "steep_s2.json").read_text())["pixel_check"]
+    assert steep["missed_corner_accuracy"] < 0.6 * steep["pixel_corner_accuracy"]
+    shutil.copytree(EPYC / "decision-probe6", tmp_path / "decision-probe6")
+    assert bench.derive_cells(tmp_path, "decision", "decision-probe6") == 23  # not steep s2
+
+
 def test_derived_cells_are_the_sources_own_and_exhausted_ones_are_left(tmp_path, bench):
     shutil.copytree(EPYC / "decision-probe", tmp_path / "decision-probe")
     assert bench.derive_cells(tmp_path, "decision-probe6", "decision-probe") == 23
@@ -117,23 +138,43 @@ def test_the_committed_derived_cells_match_the_computed_ones():
 
 def test_the_xeon_cells_price_decision_at_two_world_models_a_view(tables):
     """Intel Xeon with AMX, 8 views x s0, s1 at G = 0 (docs/fidelity.md): decision's
-    within-view variance about a quarter of standard's there too, one VAE retried (hidden
-    s0, whose probe read the corner at 0.496), and the ramp's price charged its 5
-    collapsed attempts."""
+    second definition (decision-probe6, the absolute probe threshold): within-view variance
+    about a quarter of standard's there too, one VAE retried (hidden s0, whose probe read
+    the corner at 0.496), and the ramp's price charged its 5 collapsed attempts."""
     xeon = CELLS / "intel-xeon-processor"
-    _, rows = tables.budget_rows(xeon, ["standard", "decision-ramp", "decision"], 2,
+    _, rows = tables.budget_rows(xeon, ["standard", "decision-ramp", "decision-probe6"], 2,
                                  np.random.default_rng(0), n_boot=2000)
     by = {r["budget"]: r for r in rows}
-    assert (round(by["standard"]["s2"], 2), round(by["decision"]["s2"], 2)) == (4.08, 1.06)
-    assert by["decision"]["probe_misses"] == 1 and by["decision-ramp"]["collapses"] == 5
-    assert by["decision"]["pairs"] >= 2  # s2 cells run side by side with standard's
+    assert (round(by["standard"]["s2"], 2), round(by["decision-probe6"]["s2"], 2)) == (4.08, 1.06)
+    assert by["decision-probe6"]["probe_misses"] == 1 and by["decision-ramp"]["collapses"] == 5
+    assert by["decision-probe6"]["pairs"] >= 2  # s2 cells run side by side with standard's
     assert by["decision-ramp"]["surcharge"] > 1.1
 
 
 def test_the_confirmation_reads_whole_runs_of_both_budgets(bench_nested):
-    text, result = bench_nested.confirm_table("decision", "standard", 2, n_boot=500)
+    text, result = bench_nested.confirm_table("decision-probe6", "standard", 2, n_boot=500)
     rows = {r["generations"]: r for r in result["rows"]}
     assert set(rows) == set(bench_nested.GENERATIONS)
     for r in rows.values():
         assert r["ci"][0] <= r["ratio"] <= r["ci"][1] and r["s2"] > 0 and r["s2_ref"] > 0
-    assert "| 60 |" in text and set(result["view_means"]) == {"decision", "standard"}
+    assert "| 60 |" in text and set(result["view_means"]) == {"decision-probe6", "standard"}
+
+
+def test_a_cell_of_a_redefined_preset_is_refused_not_reused(tmp_path, tables):
+    """A cell computed with other numbers under a preset's name stops the benchmark; one
+    with the same numbers under another name (a promoted candidate) is this budget's; a
+    nested cell from before cells recorded their budget is its folder's."""
+    from vpopt.objective.budget import get_budget
+
+    decision = get_budget("decision")
+    old = tmp_path / "old.json"
+    old.write_text(json.dumps({"budget": get_budget("decision", probe_reference="none")
+                               .to_dict()}))
+    with pytest.raises(SystemExit, match="computed with another 'decision' budget"):
+        tables.finished(old, decision)
+    promoted = tmp_path / "promoted.json"
+    promoted.write_text(json.dumps({"budget": {**decision.to_dict(), "name": "x"}}))
+    unrecorded = tmp_path / "unrecorded.json"
+    unrecorded.write_text(json.dumps({"score": -6.0}))
+    assert tables.finished(promoted, decision) and tables.finished(unrecorded, decision)
+    assert not tables.finished(tmp_path / "absent.json", decision)
