@@ -24,9 +24,10 @@ other core idled or worked, so a price compares seconds only in pairs run side b
 (the same view and seed, within an hour: ``seconds_ratio``); ``--retime N`` reruns the
 reference's s0 world models at N views beside a new candidate for those pairs.
 
-Cells live under their CPU (``<cpu>``: ``cpu_folder``) and every table reads one CPU's
-cells: a world model's numbers are not portable across CPUs (the same seed's VAE trains
-to other weights under another CPU's kernels), so the split's contrasts, which share a
+Cells live under their CPU (``<cpu>``: ``cpu_folder``, its model name and kernels) and
+every table reads one CPU's cells: a world model's numbers are not portable across CPUs
+(the same seed's VAE trains to other weights under another CPU's kernels), so the
+split's contrasts, which share a
 world model's rollouts or VAE, and a price, whose seconds must be measured side by side,
 are only valid within one CPU. Tables for another CPU's cells: ``--cpu <folder>``.
 
@@ -61,9 +62,24 @@ from world_noise_tables import ALL_VIEWS, RETIMED, cell_path, finished, numbers 
 ROOT = Path(__file__).resolve().parent / "fidelity-results" / "world-noise"
 
 
-def cpu_folder(model: str) -> str:
-    """A CPU model's folder name: ``AMD EPYC`` -> ``amd-epyc``."""
-    return re.sub(r"[^a-z0-9]+", "-", re.sub(r"\((r|tm)\)", "", model.lower())).strip("-")
+def cpu_folder(model: str, capability: str = "AVX512", bf16: bool = True) -> str:
+    """A CPU's folder name: ``AMD EPYC`` -> ``amd-epyc``; a CPU of the same model name
+    with narrower kernels gets its own (``AMD EPYC``, ``AVX2`` -> ``amd-epyc-avx2``; AVX-512
+    without native bf16 -> ``-nobf16``): its VAE trains in other kernels and encodes in
+    fp32 where the AVX-512 BF16 EPYC's encodes in bf16, so their cells must not mix."""
+    name = re.sub(r"[^a-z0-9]+", "-", re.sub(r"\((r|tm)\)", "", model.lower())).strip("-")
+    if capability.upper() != "AVX512":
+        return f"{name}-{capability.lower()}"
+    return name if bf16 else f"{name}-nobf16"
+
+
+def this_cpu_folder() -> str:
+    """This machine's folder (``cpu_folder`` of its model, torch's kernels and bf16)."""
+    import torch
+
+    from vpopt.worldmodel.compute import cpu_has_bf16
+
+    return cpu_folder(cpu_model(), torch.backends.cpu.get_cpu_capability(), cpu_has_bf16())
 
 
 #: the sweep's candidate world models: ``standard`` with these fields changed (its
@@ -230,7 +246,7 @@ def main(argv: list[str] | None = None) -> int:
                          "computation bit for bit (budgets differing only in vae_attempts; "
                          "derive_cells)")
     args = ap.parse_args(argv)
-    here = cpu_folder(cpu_model())
+    here = this_cpu_folder()
     if args.cpu not in (None, here) and not args.report_only:
         raise SystemExit(f"--cpu {args.cpu!r} is another CPU than this machine's ({here!r}): "
                          "its cells can only be read (--report-only)")

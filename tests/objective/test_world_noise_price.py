@@ -178,3 +178,12 @@ def test_a_cell_of_a_redefined_preset_is_refused_not_reused(tmp_path, tables):
     unrecorded.write_text(json.dumps({"score": -6.0}))
     assert tables.finished(promoted, decision) and tables.finished(unrecorded, decision)
     assert not tables.finished(tmp_path / "absent.json", decision)
+
+
+def test_a_cpu_with_narrower_kernels_gets_its_own_folder(bench):
+    """The AVX2-only AMD EPYC and the AVX-512 BF16 one share a model name; their cells do
+    not share a folder (other VAE kernels, fp32 encoding against bf16)."""
+    assert bench.cpu_folder("AMD EPYC") == "amd-epyc"
+    assert bench.cpu_folder("Intel(R) Xeon(R) Processor") == "intel-xeon-processor"
+    assert bench.cpu_folder("AMD EPYC", "AVX2", False) == "amd-epyc-avx2"
+    assert bench.cpu_folder("AMD EPYC", "AVX512", False) == "amd-epyc-nobf16"
