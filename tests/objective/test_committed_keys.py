@@ -19,23 +19,38 @@ from vpopt.objective.pipeline import VERSION, run_payload
 from vpopt.scene.config import SceneConfig
 from vpopt.scene.viewpoint import Viewpoint
 
-RUNS = Path(__file__).resolve().parents[2] / "reports" / "standard-runs"
+REPORTS = Path(__file__).resolve().parents[2] / "reports"
+RUNS = REPORTS / "standard-runs"
+#: the decision-budget runs of the studies at ``decision`` (issue 31), kept the same way
+DECISION_RUNS = REPORTS / "decision-runs"
 
 
 def _stored(path: Path) -> dict:
     return json.loads(path.read_text().split("\n", 1)[1])  # after the digest line
 
 
-def _committed() -> list[Path]:
-    return sorted(p for p in RUNS.iterdir() if (p / "run.json").exists())
+def _committed(runs: Path = RUNS) -> list[Path]:
+    return sorted(p for p in runs.iterdir() if (p / "run.json").exists())
 
 
 def test_there_are_committed_runs():
     assert len(_committed()) >= 119
+    assert len(_committed(DECISION_RUNS)) >= 8  # occluded-decision-mf's search
 
 
-def test_the_current_code_computes_every_committed_key():
-    for folder in _committed():
+def test_the_committed_decision_runs_are_todays_decision_budget():
+    """A study at ``decision`` resumes them only while the preset computes what they
+    did: a redefinition (docs/changelog.md) must move them aside, never re-key them."""
+    from vpopt.objective.budget import get_budget
+
+    for folder in _committed(DECISION_RUNS):
+        stored = _stored(folder / "run.json")
+        assert budget_from_dict(stored["budget"]) == get_budget("decision"), folder.name
+
+
+@pytest.mark.parametrize("runs", [RUNS, DECISION_RUNS], ids=["standard", "decision"])
+def test_the_current_code_computes_every_committed_key(runs):
+    for folder in _committed(runs):
         stored = _stored(folder / "run.json")
         assert stored["code"] == VERSION
         view, budget = Viewpoint(**stored["viewpoint"]), budget_from_dict(stored["budget"])
