@@ -127,10 +127,26 @@ def run_many(spec: RunSpec, tasks: Sequence[tuple[Viewpoint, int]], n_jobs: int,
     used (started once per process). ``pool``: the size of the one loky pool that several
     threads share (concurrent trials, :mod:`vpopt.study.concurrent`); every task then
     runs in it. In a Dask session (:mod:`vpopt.experiment.compute`) every task runs on
-    the cluster. The first failing run raises.
+    the cluster. The first failing run raises; with a shared ``pool`` it raises
+    :class:`RunFailed` once this call's other runs have finished, because a run that
+    raised inside joblib aborts the pool's workers, the other threads' runs with them
+    (their trials then failed with joblib's "executor ... has been shutdown" instead of
+    their own result).
     """
     args = [(spec, vp, int(seed)) for vp, seed in tasks]
-    return list(_parallel(run_one, args, n_jobs, ordered=True, pool=pool))
+    if pool is None:
+        return list(_parallel(run_one, args, n_jobs, ordered=True))
+    done = list(_parallel(safe_run, [(i, *a) for i, a in enumerate(args)], n_jobs,
+                          ordered=True, pool=pool))
+    failed = next((err for _, _, err in done if err is not None), None)
+    if failed is not None:
+        raise RunFailed(failed)
+    return [record for _, record, _ in done]
+
+
+class RunFailed(RuntimeError):
+    """A run of :func:`run_many` on a shared pool raised; the message is its
+    ``"<type>: <message>"``."""
 
 
 def iter_runs(spec: RunSpec, tasks: Sequence[tuple[Viewpoint, int]], n_jobs: int
