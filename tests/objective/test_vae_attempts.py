@@ -124,6 +124,8 @@ def test_a_miss_is_judged_against_what_the_pixels_show(shows, passes, painted):
     assert reads_target(probe, data, train, held, budget) is passes
     assert 0.6 * probe["pixel_corner_accuracy"] > 0.5 if shows else \
         probe["pixel_corner_accuracy"] < 0.5 / 0.6
+    memo = {"pixels": 0.3}  # a run's later attempts reuse its frames' reading
+    assert reads_target(_latent_probe(0.5), data, train, held, budget, memo)
     absolute = get_budget("decision", probe_reference="none")
     assert reads_target(_latent_probe(0.5), data, train, held, absolute) is False
     # above the threshold the pixel probe never runs: the record keeps its old bytes

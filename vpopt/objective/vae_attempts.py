@@ -87,6 +87,7 @@ def train_vae_attempts(run_dir: Path, data: dict, train_idx: np.ndarray,
     collapses = list(prior.get("collapses", []))
     misses = list(prior.get("misses", []))
     attempt = prior.get("attempt", 0)
+    pixels: dict = {}  # the frames' pixel reading, once a run (reads_target)
     while attempt < budget.vae_attempts:
         record = _record(collapses, misses, prior.get("kept", False)) if attempt else None
         start = time.perf_counter()
@@ -101,7 +102,7 @@ def train_vae_attempts(run_dir: Path, data: dict, train_idx: np.ndarray,
             continue
         z = stages.latents(vae, data["frames"], budget)
         probe = stages.probe(z, data, train_idx, held_idx)
-        found = reads_target(probe, data, train_idx, held_idx, budget)
+        found = reads_target(probe, data, train_idx, held_idx, budget, pixels)
         if found or prior.get("kept") or attempt == budget.vae_attempts - 1:
             if not found and not prior.get("kept"):
                 misses.append(_miss(attempt, meta, probe))
@@ -115,18 +116,21 @@ def train_vae_attempts(run_dir: Path, data: dict, train_idx: np.ndarray,
 
 
 def reads_target(probe: dict, data: dict, train_idx: np.ndarray, held_idx: np.ndarray,
-                 budget: Budget) -> bool:
+                 budget: Budget, memo: dict | None = None) -> bool:
     """Does the attempt pass the miss check? ``probe_reference = "pixels"``: an accuracy
     below ``probe_min_accuracy`` still passes when it is at least ``probe_min_accuracy``
     times what the frames' pixels read (``stages.pixel_probe``, written into ``probe`` as
     ``pixel_corner_accuracy``). The pixel probe runs only below the threshold, so an
-    attempt that passes outright trains and records exactly what it did without it."""
+    attempt that passes outright trains and records exactly what it did without it;
+    ``memo`` keeps its reading for the run's later attempts (the same frames)."""
     if probe["corner_accuracy"] >= budget.probe_min_accuracy:
         return True
     if budget.probe_reference == "none":
         return False
-    shown = stages.pixel_probe(data, train_idx, held_idx)["corner_accuracy"]
-    probe["pixel_corner_accuracy"] = shown
+    memo = {} if memo is None else memo
+    if "pixels" not in memo:
+        memo["pixels"] = stages.pixel_probe(data, train_idx, held_idx)["corner_accuracy"]
+    shown = probe["pixel_corner_accuracy"] = memo["pixels"]
     return probe["corner_accuracy"] >= budget.probe_min_accuracy * shown
 
 
