@@ -134,11 +134,46 @@ def run_cell(budget: Budget, path: Path, view: tuple, node: tuple, seeds: list[i
               "cpu_seconds": time.process_time() - cpu0,
               "wall_seconds": time.perf_counter() - wall0, "budget": budget.to_dict(),
               "collapses": len(result.controller.get("vae_collapses", [])),
-              "probe_misses": len(result.controller.get("vae_probe_misses", [])),
+              **miss_readings(result.controller.get("vae_probe_misses", [])),
               "compute": result.compute, "cpu": cpu_model(),
               "when": time.strftime("%Y-%m-%d %H:%M", time.gmtime())}
     path.parent.mkdir(parents=True, exist_ok=True)
     path.write_text(json.dumps(record, indent=1))
+
+
+def miss_readings(misses: list[dict]) -> dict:
+    """A cell's probe misses as ``derive_cells`` reads them: how many, each one's target
+    accuracy, and the frames' pixel accuracy where the budget's pixel reference read it."""
+    pixels = [m["pixel_corner_accuracy"] for m in misses if "pixel_corner_accuracy" in m]
+    return {"probe_misses": len(misses),
+            "miss_accuracies": [m["corner_accuracy"] for m in misses],
+            **({"pixel_accuracy": pixels[0]} if pixels else {})}
+
+
+def probe_verdict(accuracy: float, budget: Budget, pixels: float | None) -> bool | None:
+    """Does ``budget``'s miss check pass an attempt of this target accuracy (``None``: it
+    reads the pixels, and they were not read)? ``vae_attempts.reads_target``'s rule."""
+    if accuracy >= budget.probe_min_accuracy:
+        return True
+    if budget.probe_reference == "none":
+        return False
+    return None if pixels is None else accuracy >= budget.probe_min_accuracy * pixels
+
+
+def same_attempts(rec: dict, target: Budget, origin: Budget) -> bool:
+    """Would ``target`` have trained the attempts ``origin`` trained for this cell? Yes
+    when their references agree; else when every recorded miss is a miss under
+    ``target`` too and the attempt that passed passes it (it passed ``origin``'s check
+    outright when ``origin`` reads no pixels). The pixel accuracy comes from the cell
+    (``pixel_accuracy``) or its hand check (``pixel_check``); unknown means no."""
+    if target.probe_reference == origin.probe_reference:
+        return True
+    check = rec.get("pixel_check", {})
+    pixels = rec.get("pixel_accuracy", check.get("pixel_corner_accuracy"))
+    misses = rec.get("miss_accuracies", [check["missed_corner_accuracy"]] if check else [])
+    if len(misses) != rec.get("probe_misses", 0) or origin.probe_reference != "none":
+        return False  # a miss unread, or a pass below the threshold that target may refuse
+    return all(probe_verdict(a, target, pixels) is False for a in misses)
 
 
 def todo_cells(args: argparse.Namespace) -> list[tuple]:
@@ -191,11 +226,12 @@ def derive_cells(folder: Path, label: str, source: str) -> int:
 
     A cell qualifies when the two budgets differ only in ``vae_attempts`` and
     ``probe_reference`` and the source's world model ended at an attempt that passed (its
-    failed attempts, collapses plus probe misses, fewer than both budgets' limits), with
-    no probe miss where the references differ: the attempts limit is read only when an
-    attempt fails, and the pixel reference only below ``probe_min_accuracy``, so both
-    budgets trained the same VAEs (measured: ``decision-probe6``'s `steep` s0 and s1,
-    computed, equal ``decision-probe``'s to the bit). A derived cell
+    failed attempts, collapses plus probe misses, fewer than both budgets' limits) and
+    each attempt's verdict is the same under both (``same_attempts``): the attempts limit
+    is read only when an attempt fails, and the pixel reference only below
+    ``probe_min_accuracy``, so both budgets trained the same VAEs (measured:
+    ``decision-probe6``'s `steep` s0 and s1, computed, equal ``decision-probe``'s to the
+    bit). A derived cell
     names its source (``derived_from``) and keeps its seconds and time; a cell whose
     source exhausted its attempts is left to compute."""
     target, origin = budget_for(label), budget_for(source)
@@ -206,14 +242,13 @@ def derive_cells(folder: Path, label: str, source: str) -> int:
                          f"{sorted(differ)}, not only in vae_attempts and probe_reference; "
                          "nothing derived")
     limit = min(target.vae_attempts, origin.vae_attempts)
-    misses_allowed = "probe_reference" not in differ
     written = 0
     for path in sorted((folder / source).glob("*.json")):
         rec = json.loads(path.read_text())
         out = folder / label / path.name
         if out.exists() or "variant" in rec and rec["variant"] \
                 or rec["collapses"] + rec.get("probe_misses", 0) >= limit \
-                or rec.get("probe_misses", 0) and not misses_allowed:
+                or not same_attempts(rec, target, origin):
             continue
         out.parent.mkdir(parents=True, exist_ok=True)
         out.write_text(json.dumps({**rec, "budget": target.to_dict(),

@@ -110,6 +110,28 @@ def test_decisions_cells_are_decision_probe6s_under_the_pixel_reference(tmp_path
     assert bench.derive_cells(tmp_path, "decision", "decision-probe6") == 23  # not steep s2
 
 
+@pytest.mark.parametrize("pixels, derived", [(1.0, True), (0.5, False), (None, False)])
+def test_a_miss_is_derived_across_references_only_where_the_pixels_keep_it_a_miss(
+        tmp_path, bench, pixels, derived):
+    """steep s2's recorded miss (0.42) under decision-probe6: with its frames' pixel
+    accuracy recorded as run_cell records it, decision derives the cell where 0.42 is
+    still below 0.6 x pixels (1.0), not where the pixels would have excused it (0.5:
+    0.42 >= 0.3, so decision stopped at that attempt) nor where they were never read."""
+    source = json.loads((EPYC / "decision-probe6" / "steep_s2.json").read_text())
+    assert source["probe_misses"] == 1
+    reading = bench.miss_readings(
+        [{"corner_accuracy": 0.42, **({"pixel_corner_accuracy": pixels} if pixels else {})}])
+    assert reading["probe_misses"] == 1 and reading["miss_accuracies"] == [0.42]
+    (tmp_path / "decision-probe6").mkdir()
+    (tmp_path / "decision-probe6" / "steep_s2.json").write_text(
+        json.dumps({**source, **reading}))
+    assert bench.derive_cells(tmp_path, "decision", "decision-probe6") == int(derived)
+    # the other way round, decision-probe6 from decision: a pass recorded without its
+    # accuracy may have been a pixel-excused one that decision-probe6 refuses
+    assert not bench.same_attempts({**source, **reading}, bench.budget_for("decision-probe6"),
+                                   bench.budget_for("decision"))
+
+
 def test_derived_cells_are_the_sources_own_and_exhausted_ones_are_left(tmp_path, bench):
     shutil.copytree(EPYC / "decision-probe", tmp_path / "decision-probe")
     assert bench.derive_cells(tmp_path, "decision-probe6", "decision-probe") == 23
