@@ -62,24 +62,36 @@ from world_noise_tables import ALL_VIEWS, RETIMED, cell_path, finished, numbers 
 ROOT = Path(__file__).resolve().parent / "fidelity-results" / "world-noise"
 
 
-def cpu_folder(model: str, capability: str = "AVX512", bf16: bool = True) -> str:
+#: the bf16 unit each committed folder's cells were measured with: a CPU of the same model
+#: name with another unit (a Xeon without AMX) trains and encodes in other kernels, at
+#: other seconds, so it gets a folder of its own
+FOLDER_BF16_UNITS = {"intel-xeon-processor": "amx_bf16", "amd-epyc": "avx512_bf16"}
+
+
+def cpu_folder(model: str, capability: str = "AVX512", bf16: str = "avx512_bf16") -> str:
     """A CPU's folder name: ``AMD EPYC`` -> ``amd-epyc``; a CPU of the same model name
     with narrower kernels gets its own (``AMD EPYC``, ``AVX2`` -> ``amd-epyc-avx2``; AVX-512
-    without native bf16 -> ``-nobf16``): its VAE trains in other kernels and encodes in
-    fp32 where the AVX-512 BF16 EPYC's encodes in bf16, so their cells must not mix."""
+    without native bf16 -> ``-nobf16``; another bf16 unit than the folder's cells were
+    measured with, ``FOLDER_BF16_UNITS`` -> ``-avx512-bf16``, ``-amx-bf16``). ``bf16``:
+    ``compute.cpu_bf16_unit()``. Their VAEs train in other kernels and encode in fp32
+    or other bf16 kernels, at other seconds, so their cells must not mix."""
     name = re.sub(r"[^a-z0-9]+", "-", re.sub(r"\((r|tm)\)", "", model.lower())).strip("-")
     if capability.upper() != "AVX512":
         return f"{name}-{capability.lower()}"
-    return name if bf16 else f"{name}-nobf16"
+    if not bf16:
+        return f"{name}-nobf16"
+    if FOLDER_BF16_UNITS.get(name, bf16) != bf16:
+        return f"{name}-{bf16.replace('_', '-')}"
+    return name
 
 
 def this_cpu_folder() -> str:
-    """This machine's folder (``cpu_folder`` of its model, torch's kernels and bf16)."""
+    """This machine's folder (``cpu_folder`` of its model, torch's kernels, bf16 unit)."""
     import torch
 
-    from vpopt.worldmodel.compute import cpu_has_bf16
+    from vpopt.worldmodel.compute import cpu_bf16_unit
 
-    return cpu_folder(cpu_model(), torch.backends.cpu.get_cpu_capability(), cpu_has_bf16())
+    return cpu_folder(cpu_model(), torch.backends.cpu.get_cpu_capability(), cpu_bf16_unit())
 
 
 #: the sweep's candidate world models: ``standard`` with these fields changed (its

@@ -206,6 +206,10 @@ def test_a_cpu_with_narrower_kernels_gets_its_own_folder(bench):
     """The AVX2-only AMD EPYC and the AVX-512 BF16 one share a model name; their cells do
     not share a folder (other VAE kernels, fp32 encoding against bf16)."""
     assert bench.cpu_folder("AMD EPYC") == "amd-epyc"
-    assert bench.cpu_folder("Intel(R) Xeon(R) Processor") == "intel-xeon-processor"
-    assert bench.cpu_folder("AMD EPYC", "AVX2", False) == "amd-epyc-avx2"
-    assert bench.cpu_folder("AMD EPYC", "AVX512", False) == "amd-epyc-nobf16"
+    xeon = "Intel(R) Xeon(R) Processor"
+    assert bench.cpu_folder(xeon, "AVX512", "amx_bf16") == "intel-xeon-processor"
+    assert bench.cpu_folder(xeon, "AVX512", "avx512_bf16") == \
+        "intel-xeon-processor-avx512-bf16"  # a Xeon without AMX: not the AMX Xeon's cells
+    assert bench.cpu_folder("AMD EPYC", "AVX2", "") == "amd-epyc-avx2"
+    assert bench.cpu_folder("AMD EPYC", "AVX512", "") == "amd-epyc-nobf16"
+    assert bench.cpu_folder("Other CPU", "AVX512", "amx_bf16") == "other-cpu"

@@ -36,13 +36,19 @@ PRECISIONS = ("auto", "fp32", "bf16")
 
 
 @functools.lru_cache(maxsize=1)
+def cpu_bf16_unit() -> str:
+    """This CPU's native bf16 matrix instructions: ``"amx_bf16"`` (Intel AMX),
+    ``"avx512_bf16"``, or ``""`` (none, or no ``/proc/cpuinfo``)."""
+    try:
+        flags = set(Path("/proc/cpuinfo").read_text().split())
+    except OSError:
+        return ""
+    return next((unit for unit in ("amx_bf16", "avx512_bf16") if unit in flags), "")
+
+
 def cpu_has_bf16() -> bool:
     """Whether this CPU has native bf16 matrix instructions (AMX-BF16 or AVX512-BF16)."""
-    try:
-        flags = Path("/proc/cpuinfo").read_text()
-    except OSError:
-        return False
-    return "amx_bf16" in flags or "avx512_bf16" in flags
+    return bool(cpu_bf16_unit())
 
 
 def resolve_device(device: str) -> torch.device:
