@@ -101,10 +101,13 @@ def test_interrupted_grid_keeps_completed_runs_and_resumes(tmp_path, flaky, caps
     assert "interrupted" in capsys.readouterr().err
     runs = pd.read_csv(tmp_path / "reports" / "syn" / "runs.csv")
     assert len(runs) == 5 and not runs["cached"].any()
+    # seed by seed across the views: what completed is the first seed of 5 of the 6 views
+    assert runs["seed_index"].eq(0).all() and len(runs.groupby(["theta", "phi"])) == 5
     flaky.INTERRUPT_AFTER = None
     result = run_grid(load_grid(path), progress=False)
     assert (result.n_cached, result.n_computed) == (5, 7) and calls(tmp_path) == 12
-    assert len(pd.read_csv(result.runs_csv)) == 12
+    full = pd.read_csv(result.runs_csv)  # the tables keep the viewpoint-major order
+    assert len(full) == 12 and full["seed_index"].tolist() == [0, 1] * 6
 
 
 def test_failed_runs_are_reported_and_the_rest_kept(tmp_path, flaky, capsys):

@@ -6,7 +6,8 @@ beat one trainer fighting over the cores) by the runner a study uses
 (:func:`vpopt.experiment.runner.iter_runs`), so a run is evaluated and recorded exactly as
 a study trial's seed is. The objective caches every run under ``runs_dir``: re-running a grid
 recomputes nothing, and a killed grid resumes (finished runs return at once, a killed run
-resumes from its last stage file).
+resumes from its last stage file). The runs go seed by seed across the views
+(:func:`seed_major`), so a grid stopped early holds the same seeds at every view.
 
 Tables: ``reports/<name>/runs.csv`` (``RUN_COLUMNS``, ``stage="grid"``) and ``curves.csv``
 (``CURVE_COLUMNS``), rows and writer of :mod:`vpopt.experiment.records` as for a study, are
@@ -179,6 +180,14 @@ def _identity_note(config: GridConfig) -> str:
             "describe this grid (the old runs stay in the run cache)")
 
 
+def seed_major(n_jobs: int, n_seeds: int) -> list[int]:
+    """The order a grid computes its viewpoint-major jobs: every view's first seed, then
+    every view's second, ...; so a grid stopped early (a session's end) leaves every view
+    with the same seeds, a paired design already, where viewpoint-major order would leave
+    whole views unrun. The tables keep the jobs' own order."""
+    return sorted(range(n_jobs), key=lambda i: (i % n_seeds, i // n_seeds))
+
+
 def run_grid(config: GridConfig, *, progress: bool = True) -> GridResult:
     """Run (or resume) every ``(viewpoint, seed)`` of ``config``; see the module docstring.
 
@@ -201,8 +210,10 @@ def _run_grid(config: GridConfig, progress: bool) -> GridResult:
     bar = tqdm(total=len(jobs), desc=f"grid {config.name}", unit="run", file=sys.stderr,
                disable=not progress, dynamic_ncols=True)
     try:
-        runs = iter_runs(config.run_spec(), jobs, config.n_jobs)
-        for index, record, error in runs:
+        order = seed_major(len(jobs), len(config.seed_list()))
+        runs = iter_runs(config.run_spec(), [jobs[i] for i in order], config.n_jobs)
+        for position, record, error in runs:
+            index = order[position]
             bar.update(1)
             if record is None:
                 vp, seed = jobs[index]
