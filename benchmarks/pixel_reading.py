@@ -36,6 +36,7 @@ from vpopt.objective.progress import Bars
 from vpopt.scene.config import SceneConfig
 from vpopt.scene.files import load_scene
 from vpopt.scene.viewpoint import Viewpoint
+from vpopt.worldmodel.compute import cpu_bf16_unit
 
 
 def reading(scene_name: str, theta: float, phi: float, node: int) -> dict:
@@ -63,7 +64,8 @@ def design_table() -> str:
     out = Parallel(n_jobs=2)(delayed(reading)(v[1], v[2], v[3], n) for v, n in cells)
     acc = {(v[0], n): r["corner_accuracy"] for (v, n), r in zip(cells, out, strict=True)}
     threshold = get_budget("decision").probe_min_accuracy
-    lines = [f"# Pixel readings of the nested design's frames ({cpu_model()}, "
+    lines = [f"# Pixel readings of the nested design's frames ({cpu_model()}, bf16 unit "
+             f"{cpu_bf16_unit() or 'none'}, "
              f"{time.strftime('%Y-%m-%d')}, {time.perf_counter() - t0:.0f} s wall, 2 "
              "processes)", "",
              "`python -P benchmarks/pixel_reading.py --design`: `stages.pixel_probe`'s target "
