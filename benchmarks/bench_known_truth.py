@@ -159,9 +159,13 @@ def decision_ratio(results: dict[str, dict[str, Any]]) -> str | None:
     if "missing" in mf or "missing" in dec or dec["decision"] is None:
         return None
     r = dec["total_cpu_s"] / mf["total_cpu_s"]
+    runs = [sum(v["runs"] for k, v in x["stages"].items() if k != "screen") for x in (dec, mf)]
     return (f"multi-fidelity at decision / multi-fidelity at standard CPU seconds: {r:.2f} "
             f"({dec['total_cpu_s']:,.0f} against {mf['total_cpu_s']:,.0f}; target <= 0.33: "
-            f"{'met' if r <= 1 / 3 else 'not met'})")
+            f"{'met' if r <= 1 / 3 else 'not met'}, as counted on the CPUs each run was "
+            f"computed on); world-model runs {runs[0]} against {runs[1]} "
+            f"({runs[0] / runs[1]:.2f}); both studies at one CPU's measured prices: "
+            "python -P benchmarks/bench_study_price.py")
 
 
 def main() -> None:
