@@ -2,8 +2,14 @@
 
 from __future__ import annotations
 
+import importlib.util
+import sys
+from pathlib import Path
+
 import numpy as np
 import pytest
+
+BENCHMARKS = Path(__file__).resolve().parents[1] / "benchmarks"
 
 
 def _painted(n_roll, seed, shows=True):
@@ -25,3 +31,18 @@ def painted():
     """:func:`_painted`: synthetic rollouts whose frames show (or hide) the target's corner,
     for the probes' known truths."""
     return _painted
+
+
+def _benchmark(name: str):
+    sys.path.insert(0, str(BENCHMARKS))  # the scripts import their sibling modules
+    spec = importlib.util.spec_from_file_location(name, BENCHMARKS / f"{name}.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+@pytest.fixture(scope="session")
+def benchmark_module():
+    """Load a script of ``benchmarks/`` as a module: ``benchmark_module("bench_nested")``
+    (the benchmarks are scripts, not a package)."""
+    return _benchmark

@@ -5,10 +5,8 @@ computation, and the committed prices the docs report (AMD EPYC, docs/fidelity.m
 
 from __future__ import annotations
 
-import importlib.util
 import json
 import shutil
-import sys
 from pathlib import Path
 
 import numpy as np
@@ -19,27 +17,19 @@ CELLS = BENCH / "fidelity-results" / "world-noise"
 EPYC = CELLS / "amd-epyc"
 
 
-def _module(name: str):
-    sys.path.insert(0, str(BENCH))
-    spec = importlib.util.spec_from_file_location(name, BENCH / f"{name}.py")
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
+@pytest.fixture(scope="module")
+def tables(benchmark_module):
+    return benchmark_module("world_noise_tables")
 
 
 @pytest.fixture(scope="module")
-def tables():
-    return _module("world_noise_tables")
+def bench(benchmark_module):
+    return benchmark_module("bench_world_noise")
 
 
 @pytest.fixture(scope="module")
-def bench():
-    return _module("bench_world_noise")
-
-
-@pytest.fixture(scope="module")
-def bench_nested():
-    return _module("bench_nested")
+def bench_nested(benchmark_module):
+    return benchmark_module("bench_nested")
 
 
 def _cell(view, seed, when, cpu, wall=None, failed=0, kept=None):

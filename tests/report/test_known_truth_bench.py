@@ -6,33 +6,22 @@ counted by kind times those seconds."""
 
 from __future__ import annotations
 
-import importlib.util
-import sys
 from pathlib import Path
 
 import pandas as pd
 import pytest
 
 REPO = Path(__file__).resolve().parents[2]
-BENCH = REPO / "benchmarks"
-
-
-def _module(name: str):
-    sys.path.insert(0, str(BENCH))
-    spec = importlib.util.spec_from_file_location(name, BENCH / f"{name}.py")
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
 
 
 @pytest.fixture(scope="module")
-def truth():
-    return _module("bench_known_truth")
+def truth(benchmark_module):
+    return benchmark_module("bench_known_truth")
 
 
 @pytest.fixture(scope="module")
-def price():
-    return _module("bench_study_price")
+def price(benchmark_module):
+    return benchmark_module("bench_study_price")
 
 
 def test_the_decision_study_decided_outside_the_hidden_region_and_maps_it(truth):
