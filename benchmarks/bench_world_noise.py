@@ -54,6 +54,7 @@ from vpopt.experiment.files import seed_list
 from vpopt.experiment.runner import cpu_model
 from vpopt.objective import noise_split as ns
 from vpopt.objective.budget import Budget, get_budget
+from vpopt.objective.vae_attempts import probe_verdict
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 import world_noise_tables as tables  # noqa: E402
@@ -160,16 +161,6 @@ def miss_readings(misses: list[dict]) -> dict:
     return {"probe_misses": len(misses),
             "miss_accuracies": [m["corner_accuracy"] for m in misses],
             **({"pixel_accuracy": pixels[0]} if pixels else {})}
-
-
-def probe_verdict(accuracy: float, budget: Budget, pixels: float | None) -> bool | None:
-    """Does ``budget``'s miss check pass an attempt of this target accuracy (``None``: it
-    reads the pixels, and they were not read)? ``vae_attempts.reads_target``'s rule."""
-    if accuracy >= budget.probe_min_accuracy:
-        return True
-    if budget.probe_reference == "none":
-        return False
-    return None if pixels is None else accuracy >= budget.probe_min_accuracy * pixels
 
 
 def same_attempts(rec: dict, target: Budget, origin: Budget) -> bool:

@@ -123,15 +123,28 @@ def reads_target(probe: dict, data: dict, train_idx: np.ndarray, held_idx: np.nd
     ``pixel_corner_accuracy``). The pixel probe runs only below the threshold, so an
     attempt that passes outright trains and records exactly what it did without it;
     ``memo`` keeps its reading for the run's later attempts (the same frames)."""
-    if probe["corner_accuracy"] >= budget.probe_min_accuracy:
-        return True
-    if budget.probe_reference == "none":
-        return False
+    verdict = probe_verdict(probe["corner_accuracy"], budget)
+    if verdict is not None:
+        return verdict
     memo = {} if memo is None else memo
     if "pixels" not in memo:
         memo["pixels"] = stages.pixel_probe(data, train_idx, held_idx)["corner_accuracy"]
     shown = probe["pixel_corner_accuracy"] = memo["pixels"]
-    return probe["corner_accuracy"] >= budget.probe_min_accuracy * shown
+    return bool(probe_verdict(probe["corner_accuracy"], budget, shown))
+
+
+def probe_verdict(accuracy: float, budget: Budget, pixels: float | None = None
+                  ) -> bool | None:
+    """The miss check's verdict on an attempt of this target accuracy: passes at or above
+    ``probe_min_accuracy``; below it, misses under ``probe_reference = "none"``, else
+    passes when at least ``probe_min_accuracy`` × the frames' pixel accuracy ``pixels``
+    (``None``: the pixels are needed and not read). ``reads_target`` and the world-noise
+    cells' derivation (``benchmarks/bench_world_noise.same_attempts``) both apply it."""
+    if accuracy >= budget.probe_min_accuracy:
+        return True
+    if budget.probe_reference == "none":
+        return False
+    return None if pixels is None else accuracy >= budget.probe_min_accuracy * pixels
 
 
 def _miss(attempt: int, meta: dict, probe: dict) -> dict:
