@@ -21,6 +21,8 @@ All estimates come from :mod:`vpopt.stats`:
 - ``cells``: the grid laid out as Table III (tilt down, pan across), the better tilt of
   each pan column marked, the paper's value beside each cell.
 - ``claims``: :func:`vpopt.report.paper.agreement`.
+- ``races``: a grid's select rule on each claim, :func:`vpopt.report.claim_races.claim_races`
+  (empty for a study, whose own race is in its ``best.json``).
 - ``bands``: :func:`vpopt.stats.learning_curve_bands` over viewpoints with >= 2 seeds.
 - ``variance``: :func:`vpopt.report.variance.variance_summary`, the share of the score's
   variance the viewpoint explains (ICC(1), its interval, the F test, the detectable
@@ -78,6 +80,7 @@ class Analysis:
     notes: list[str] = field(default_factory=list)
     best_set: dict[str, Any] | None = None
     variance: dict[str, Any] | None = None
+    races: pd.DataFrame = field(default_factory=pd.DataFrame)
 
     @property
     def best(self) -> dict[str, Any] | None:
@@ -281,11 +284,14 @@ def analyse(data: ReportData, spec: StatsSpec | None = None) -> Analysis:
                         if not comparisons.empty else None, spec.alpha, runs, spec)
               if not cells.empty else pd.DataFrame())
     from vpopt.report.best_set import best_set
+    from vpopt.report.claim_races import claim_races
 
     return Analysis(runs, viewpoints, comparisons, cells, claims, _bands(data, runs, spec),
                     spec, thetas, phis, notes + _sample_notes(viewpoints),
                     best_set(data, runs, viewpoints, spec.alpha, spec.rng()),
-                    variance_summary(runs, spec.confidence, spec.alpha))
+                    variance_summary(runs, spec.confidence, spec.alpha),
+                    claim_races(runs, spec) if data.kind == "grid" and not claims.empty
+                    else pd.DataFrame())
 
 
 def stats_spec_of(data: ReportData) -> StatsSpec:

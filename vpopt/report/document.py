@@ -125,6 +125,12 @@ TRUTH_CAPTIONS = {
 }
 
 
+RACES_NOTE = ("Each race is a study's select rule (Kim & Nelson's fully sequential "
+              "procedure, paired on the seeds, vpopt.stats.selection) replayed on the "
+              "grid's seeds in order, first stage {n0} seeds: 'within δ of the best' "
+              "holds with {conf} confidence; undecided means the grid's seeds were too "
+              "few at that δ, and the seeds it could need are given.")
+
 NO_PAPER_NOTE = ("None of the paper's six viewpoints (Table I) is on this grid, so the "
                  "paper's Table III and its claims are not compared.")
 
@@ -150,6 +156,11 @@ def _table3(a: Analysis) -> list[Section]:
             ("p", f"Significant: the {a.spec.correction}-corrected p of every test behind "
                   "the claim is "
                   f"below {a.spec.alpha:g} in the claimed direction.")]))
+    if not a.races.empty:
+        out.append(Section("The select rule on the paper's claims", [
+            ("table", T.races_table(a)),
+            ("p", RACES_NOTE.format(n0=a.spec.first_stage,
+                                    conf=f"{100 * (1 - a.spec.alpha):g}%"))]))
     return out
 
 

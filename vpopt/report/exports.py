@@ -111,6 +111,8 @@ def write_csv(data: ReportData, a: Analysis) -> list[Path]:
     if not a.cells.empty:
         out.append(write_frame(data.directory / "table3.csv", _stamped(a.cells, data)))
         out.append(write_frame(data.directory / "agreement.csv", _stamped(a.claims, data)))
+    if not a.races.empty:
+        out.append(write_frame(data.directory / "races.csv", _stamped(a.races, data)))
     return out
 
 

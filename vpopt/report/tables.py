@@ -196,6 +196,15 @@ def claims_table(a: Analysis) -> Table:
                  caption="Agreement with the paper's Sections III-IV", align="lllllll")
 
 
+def races_table(a: Analysis) -> Table:
+    rows = [[_c(r["race"]), _c(r["paper"]), _c(r["seeds"]), _c(num(r["delta"])),
+             _c(r["eliminated"] or "-"), _c(r["verdict"])]
+            for r in a.races.to_dict(orient="records")]
+    return Table(["race", "paper", "paired seeds", "δ", "eliminated (after seeds)",
+                  "ending"], rows, caption="The select rule on each claim's viewpoints",
+                 align="llrrll")
+
+
 # --- renderers -----------------------------------------------------------------------
 
 

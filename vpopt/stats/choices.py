@@ -61,6 +61,9 @@ class StatsSpec:
     delta_normalised: float = doc(
         "the equivalence margin as a fraction of the image-blind to oracle range",
         default=0.1)
+    first_stage: int = doc(
+        "seeds every viewpoint gets before the select rule on a grid's claims may "
+        "eliminate one (vpopt.report.claim_races; at most the grid's seeds)", default=5)
 
     def __post_init__(self) -> None:
         _require(isinstance(self.seed, int) and not isinstance(self.seed, bool)
@@ -74,6 +77,9 @@ class StatsSpec:
                  f"stats.delta must be a finite number > 0, got {self.delta!r}")
         _require(isinstance(self.delta_normalised, float) and 0 < self.delta_normalised <= 1,
                  f"stats.delta_normalised must be in (0, 1], got {self.delta_normalised!r}")
+        _require(isinstance(self.first_stage, int) and not isinstance(self.first_stage, bool)
+                 and self.first_stage >= 2,
+                 f"stats.first_stage must be an integer >= 2 seeds, got {self.first_stage!r}")
         for key in ("alpha", "confidence", "power"):
             value = getattr(self, key)
             _require(0 < value < 1, f"stats.{key} must be in (0, 1), got {value!r}")

@@ -368,11 +368,18 @@ def select(scores, delta: float, alpha: float = 0.05, *, rule: str = "sequential
     s2, active = res.s2[0], res.active[0]
     pairs = s2[np.ix_(active, active)].max() if active.sum() > 1 else 0.0
     stage = int(res.stage[0])
-    max_stage = max(n0, math.ceil(common["h2"] * pairs / delta**2 - 1e-9))
+    max_stage = seeds_to_decide(common["h2"], pairs, delta, n0)
     max_stage = min(max_stage, max_seeds) if max_seeds else max_stage
     max_stage = stage if res.status[0] != RUNNING else max_stage
     return _build(x[0], common, int(res.status[0]), stage, res.elim[0], res.tied[0],
                   int(res.chosen[0]), active, s2, stage + 1, max_stage)
+
+
+def seeds_to_decide(h2: float, s2: float, delta: float, n0: int) -> int:
+    """The seeds a candidate after which every continuation region of pair variance
+    ``s2`` (the largest ``S2_il`` among survivors) has closed: ``max(n0, ceil(h2 s2 /
+    delta^2))`` (module doc); with no cap, what ``max_stage`` would say."""
+    return max(n0, math.ceil(h2 * s2 / delta**2 - 1e-9))
 
 
 def _fixed(x, lengths, common) -> Selection:
