@@ -12,6 +12,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from vpopt.objective import noise_split as ns
+
 BENCH = Path(__file__).resolve().parents[2] / "benchmarks"
 CELLS = BENCH / "fidelity-results" / "world-noise"
 EPYC = CELLS / "amd-epyc"
@@ -83,9 +85,16 @@ def test_decisions_cells_are_decision_probe6s_under_the_pixel_reference(tmp_path
     """decision (the pixel reference) trained decision-probe6's VAEs at all 24 EPYC cells:
     23 passed at or above 0.6 (the reference never ran); steep s2's one miss (0.42) stays
     a miss where its frames' pixels read the corner at 1.0. A cell with a miss is never
-    derived without that check."""
-    cells = sorted((EPYC / "decision").glob("*.json"))
-    assert len(cells) == 24
+    derived without that check. The extra views' 12 cells (ICC over 12 views) were
+    computed under decision itself."""
+    design = {v[0] for v in ns.DESIGN_VIEWS}
+    every = sorted((EPYC / "decision").glob("*.json"))
+    cells = [p for p in every if p.stem.rsplit("_", 1)[0] in design]
+    assert len(cells) == 24 and len(every) == 36
+    for p in sorted(set(every) - set(cells)):
+        extra = json.loads(p.read_text())
+        assert "derived_from" not in extra and extra["status"] == "ok"
+        assert extra["budget"]["probe_reference"] == "pixels"
     for p in cells:
         mine = json.loads(p.read_text())
         source = json.loads((EPYC / "decision-probe6" / p.name).read_text())

@@ -142,7 +142,8 @@ def test_exports_and_format_selection(synthetic_grid, tmp_path):
     (copy / "runs.csv").write_bytes((d / "runs.csv").read_bytes())
     assert main(["report", str(copy), "--format", "csv", "--no-plots"]) == 0
     assert sorted(p.name for p in copy.iterdir()) == [
-        "agreement.csv", "comparisons.csv", "runs.csv", "table3.csv", "viewpoints.csv"]
+        "agreement.csv", "comparisons.csv", "races.csv", "runs.csv", "table3.csv",
+        "viewpoints.csv"]
 
 
 def test_report_cli_errors(tmp_path, capsys):
