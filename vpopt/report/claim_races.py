@@ -11,7 +11,8 @@ seeds every contestant shares as its cap. It ends as a study's race ends:
   ``>= 1 - alpha`` (the others were eliminated);
 - ``equivalent``: the survivors are within δ of each other (no order worth δ);
 - ``max_seeds``: undecided at the grid's seeds; ``seeds_needed`` is the most seeds a
-  viewpoint the race could take with the variances it saw (``Selection.max_stage``).
+  viewpoint the race could take with the variances it saw (``Selection.max_stage``
+  without the grid's cap).
 
 The races, in order: tilt 30° against 45° at each pan (the paper: 30° wins at every
 pan), the three pans at tilt 30° (the paper: pan 90° is best), the three pans at tilt 45°
@@ -26,13 +27,17 @@ from typing import Any
 
 import pandas as pd
 
+from vpopt.report.data import shared_seeds
 from vpopt.report.equivalence_claim import margin
+from vpopt.scene.viewpoint import PAPER_GRID
 from vpopt.stats import selection
 
 RACE_COLUMNS = ["race", "paper", "contestants", "seeds", "first_stage", "delta", "ending",
                 "chosen", "survivors", "eliminated", "seeds_needed", "verdict"]
 
-PAPER_GRID_AXES = ((0.0, 45.0, 90.0), (30.0, 45.0))
+#: the paper's pans and tilts (Table I), from ``PAPER_GRID``
+PAPER_GRID_AXES = (tuple(sorted({float(t) for _, t, _ in PAPER_GRID})),
+                   tuple(sorted({float(p) for _, _, p in PAPER_GRID})))
 
 
 def _races() -> list[tuple[str, str, list[tuple[float, float]]]]:
@@ -53,12 +58,9 @@ def _label(theta: float, phi: float) -> str:
 def _paired_table(runs: pd.DataFrame, keys: list[str]) -> list[list[float]]:
     """Each key's scores on the seeds every key ran, in the grid's seed order."""
     order = "seed_index" if "seed_index" in runs else "seed"
-    shared = None
-    by_key = {}
-    for key in keys:
-        own = runs[runs["key"] == key].sort_values(order).drop_duplicates("seed")
-        by_key[key] = own.set_index("seed")["score"]
-        shared = set(own["seed"]) if shared is None else shared & set(own["seed"])
+    shared = shared_seeds(runs, keys)
+    by_key = {k: runs[runs["key"] == k].drop_duplicates("seed").set_index("seed")["score"]
+              for k in keys}
     first = runs[runs["key"] == keys[0]].sort_values(order)["seed"]
     seeds = [s for s in dict.fromkeys(first) if s in shared]
     return [[float(by_key[k][s]) for s in seeds] for k in keys]
