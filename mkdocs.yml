@@ -46,6 +46,7 @@ nav:
       - Reading the report: getting-started/reading-the-report.md
   - How-to guides:
       - Your own scene: how-to/own-scene.md
+      - The target can be anywhere here: how-to/target-regions.md
       - A multi-fidelity study: how-to/multi-fidelity.md
       - A grid: how-to/grid.md
       - Many workers: how-to/many-workers.md

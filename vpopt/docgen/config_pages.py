@@ -124,6 +124,7 @@ def _scene_key_rows(section: str, keys: dict[str, tuple[str, type]]) -> list[lis
 def scene_file_page() -> str:
     from vpopt.scene import files
     from vpopt.scene.parts import Obstacle, Target
+    from vpopt.scene.regions import TargetRegion
 
     scene_fields = {f.name: f for f in dataclasses.fields(SceneConfig)}
     top = [[key, kind.__name__, toml_value(getattr(SceneConfig(), key, None))
@@ -135,7 +136,8 @@ def scene_file_page() -> str:
              "## Top-level keys\n", table(top)]
     for section, keys in files.SECTIONS.items():
         parts += [f"## `[{section}]`\n", table(_scene_key_rows(section, keys))]
-    for name, cls in (("targets", Target), ("obstacles", Obstacle)):
+    for name, cls in (("targets", Target), ("target_regions", TargetRegion),
+                      ("obstacles", Obstacle)):
         if tuple(f.name for f in dataclasses.fields(cls)) != tuple(files.LISTS[name]):
             raise ValueError(f"scene file [[{name}]] keys {files.LISTS[name]} are not "
                              f"{cls.__name__}'s fields: document the difference")
@@ -148,9 +150,10 @@ def undocumented() -> list[str]:
     """``Class.field`` of every config field the reference would show without a help text."""
     from vpopt.experiment import grid_config
     from vpopt.scene.parts import CameraRegion, Obstacle, Target
+    from vpopt.scene.regions import TargetRegion
     from vpopt.study import config as study_config
 
-    classes = {Budget, SceneConfig, CameraRegion, Obstacle, Target}
+    classes = {Budget, SceneConfig, CameraRegion, Obstacle, Target, TargetRegion}
     for top in (study_config.StudyConfig, grid_config.GridConfig):
         classes.add(top)
         classes.update(sections_of(top).values())

@@ -22,6 +22,8 @@ CONTROLLER_TRAINING = ("real", "dream")
 CONTROLLER_INITS = ("zero", "reward_model")
 #: what a VAE's latent corner accuracy is judged against (``Budget.probe_reference``)
 PROBE_REFERENCES = ("none", "pixels")
+#: what a VAE probe miss costs (``Budget.vae_miss_rule``; vpopt/objective/vae_attempts.py)
+VAE_MISS_RULES = ("retry", "record")
 #: the settings ``vpopt.worldmodel.compute`` resolves, repeated so that reading a budget
 #: (every CLI's --help) does not import torch; a test checks the two agree
 DEVICES = ("auto", "cpu", "cuda")
@@ -76,6 +78,10 @@ class Budget:
         "vpopt.worldmodel.probe.probe_pixels)",
         default="none",
     )
+    vae_miss_rule: str = doc(
+        "what a VAE whose probe missed the target costs: retry (retrain it, as a collapsed "
+        "one is; decision) or record (keep it and record the miss: only a collapse is "
+        "retrained; perception)", default="retry")
     vae_attempts: int = doc(
         "VAE trainings a run may try: a collapsed VAE (or one whose probe missed the "
         "target) is retrained from the next derived seed; if all collapse the run is "
@@ -191,6 +197,9 @@ class Budget:
         if not 0.0 <= self.probe_min_accuracy <= 1.0:
             raise ValueError(f"budget.probe_min_accuracy must be in [0, 1] (an accuracy), "
                              f"got {self.probe_min_accuracy!r}")
+        if self.vae_miss_rule not in VAE_MISS_RULES:
+            raise ValueError(f"budget.vae_miss_rule must be one of {', '.join(VAE_MISS_RULES)}"
+                             f", got {self.vae_miss_rule!r}")
         if self.probe_reference not in PROBE_REFERENCES:
             raise ValueError(f"budget.probe_reference must be one of "
                              f"{', '.join(PROBE_REFERENCES)}, got {self.probe_reference!r}")
@@ -313,6 +322,14 @@ PRESETS: dict[str, Budget] = {
                     mdrnn_batch=4, generations=6, popsize=4, eval_every=2,
                     checkpoint_every=2, check_collapse=False),
 }
+
+# decision with the VAE miss rule of issue 41: a VAE that does not learn what its
+# view shows is recorded and kept, not retrained until a seed passes (only a collapse,
+# a fault, is retrained). At views that are hard to perceive from, decision spent up
+# to 3x the seconds and then kept whichever VAE happened to pass; here the view's
+# difficulty is the measurement. For the perception scenes (scenes/perception-*.toml).
+PRESETS["perception"] = dataclasses.replace(PRESETS["decision"], name="perception",
+                                           vae_miss_rule="record")
 
 
 def get_budget(name: str, **overrides: Any) -> Budget:

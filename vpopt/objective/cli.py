@@ -84,8 +84,12 @@ def run(args: argparse.Namespace) -> int:
         print(f"every VAE attempt collapsed ({len(result.controller['vae_collapses'])}): the "
               "run is kept and scored as image-blind")
     else:
-        print(f"target probe accuracy {result.probe['corner_accuracy']:.2f} "
-              f"(chance {result.probe['chance']:.2f}); run dir {result.run_dir}")
+        probe = result.probe
+        read = (f"target position probe R^2 {probe['target_r2']:.2f} (RMSE "
+                f"{probe['target_rmse']:.3f} m)" if "target_r2" in probe else
+                f"target probe accuracy {probe['corner_accuracy']:.2f} "
+                f"(chance {probe['chance']:.2f})")
+        print(f"{read}; run dir {result.run_dir}")
     for line in controller_lines(result.controller):
         print(line)
     return 0

@@ -3,7 +3,9 @@
 The policy is a Brownian walk in action space: ``a_{t+1} = clip(a_t + N(0, s^2), +-max_step)``
 with ``s = max_step / 3``. Uniform noise per frame averages out and barely moves the arm; a
 walk keeps it sweeping the workspace, so the VAE sees the tip everywhere, including over each
-target. Targets are assigned round-robin then shuffled, so each is used equally often.
+target. Targets are assigned round-robin then shuffled, so each is used equally often; in
+a scene with target regions each region rollout then draws its target's point of the region
+(``vpopt.scene.regions.rollout_targets``, from the same stream, after the shuffle).
 
 One env steps the arm (IK and rewards only); each rollout's frames are then drawn in one
 ``render_batch`` call of the env's renderer, the path the controller's evaluator uses.
@@ -12,7 +14,9 @@ Layout (what ``collect`` returns and the ``.npz`` holds): ``frames`` uint8 ``(R,
 (observation before each action), ``actions`` float32 ``(R, T, 3)``, ``rewards`` float32
 ``(R, T)`` (after each action), ``tips`` float32 ``(R, T, 3)`` (tip when each frame was
 rendered), ``targets`` float32 ``(R, 3)``, ``corners`` int64 ``(R,)``: each rollout's target
-index (``0..SceneConfig.n_targets - 1``; the key keeps its first name, ``corners``).
+index (``0..SceneConfig.n_targets - 1``; the key keeps its first name, ``corners``): a
+region's rollouts share their region's index and differ in ``targets``; a region scene's
+data also hold ``drawn`` bool ``(R,)``, which rollouts drew their point of a region.
 """
 
 from __future__ import annotations
@@ -23,7 +27,26 @@ import numpy as np
 
 from vpopt.scene.config import SceneConfig
 from vpopt.scene.env import ReachEnv
+from vpopt.scene.regions import rollout_targets
+from vpopt.scene.task import named_targets
 from vpopt.scene.viewpoint import Viewpoint
+
+
+def deal_targets(scene: SceneConfig, rollouts: int, rng: np.random.Generator
+                 ) -> tuple[np.ndarray, np.ndarray | None]:
+    """Each rollout's place (round-robin, shuffled) and, in a region scene, its centre
+    ``(R, 3)`` (``None`` in a scene of named targets: the index says where)."""
+    places = rng.permutation(np.arange(rollouts) % scene.n_targets)
+    if not scene.has_regions:
+        return places, None
+    named = np.array([t.position for t in named_targets(scene)], float).reshape(-1, 3)
+    return places, rollout_targets(places, named, scene.target_regions, rng)
+
+
+def episode_start(env: ReachEnv, places: np.ndarray, centres: np.ndarray | None,
+                  r: int) -> None:
+    """Start rollout ``r`` of a deal (``deal_targets``)."""
+    env.start_episode(int(places[r]) if centres is None else centres[r])
 
 
 def brownian_actions(rng: np.random.Generator, frames: int, max_step: float) -> np.ndarray:
@@ -39,7 +62,7 @@ def brownian_actions(rng: np.random.Generator, frames: int, max_step: float) -> 
 def collect(viewpoint: Viewpoint, scene: SceneConfig, rollouts: int, rng: np.random.Generator,
             progress: Callable[[int], None] | None = None) -> dict[str, np.ndarray]:
     """Render ``rollouts`` random episodes from ``viewpoint``; see the module doc for layout."""
-    targets = rng.permutation(np.arange(rollouts) % scene.n_targets)
+    targets, centres = deal_targets(scene, rollouts, rng)
     T, S = scene.episode_frames, scene.image_size
     out = {
         "frames": np.empty((rollouts, T, 3, S, S), np.uint8),
@@ -49,10 +72,12 @@ def collect(viewpoint: Viewpoint, scene: SceneConfig, rollouts: int, rng: np.ran
         "targets": np.empty((rollouts, 3), np.float32),
         "corners": targets.astype(np.int64),
     }
+    if centres is not None:  # a region scene: which rollouts drew their target's point
+        out["drawn"] = targets >= len(scene.named_targets)
     with ReachEnv(viewpoint, scene) as env:
         camera = env.camera()
         for r in range(rollouts):
-            env.start_episode(int(targets[r]))
+            episode_start(env, targets, centres, r)
             out["targets"][r] = env.target
             actions = brownian_actions(rng, T, scene.max_step)
             out["actions"][r] = actions

@@ -43,8 +43,9 @@ LATENT, HIDDEN = 32, 256
 class PopulationEvaluator:
     """Totals of ``(P, E)`` episodes for a ``(P, 867)`` parameter batch; see the module doc.
 
-    ``targets``: the scene's target indices, one per episode ``e`` (target names are
-    accepted and looked up in the scene, for callers written before indices)."""
+    ``targets``: one per episode ``e``, a scene's target index or a drawn centre ``(3,)``
+    (``vpopt.scene.task.episode_targets``; target names are accepted and looked up in
+    the scene, for callers written before indices)."""
 
     def __init__(self, viewpoint: Viewpoint, scene: SceneConfig, vae: VAE | None,
                  cell: MDRNNCell | None, targets: Sequence[int | str], max_candidates: int,
@@ -53,8 +54,8 @@ class PopulationEvaluator:
             raise ValueError("an image-based evaluator needs a VAE and an MDN-RNN cell")
         self.scene, self.cell, self.blind = scene, cell, blind
         self.encoder = None if blind else FrameEncoder(vae, device, precision)
-        self.targets = [scene.target_index(t) if isinstance(t, str) else int(t)
-                        for t in targets]
+        self.targets = [scene.target_index(t) if isinstance(t, str) else
+                        np.asarray(t, float) if np.ndim(t) else int(t) for t in targets]
         n = max_candidates * len(self.targets)
         # one lane per env: env i's frames are drawn by client i, as when each env rendered
         # itself (vpopt.scene.render: TinyRenderer's draws alternate); a blind one never draws
@@ -107,7 +108,7 @@ class PopulationEvaluator:
         return out
 
     @torch.no_grad()
-    def _run(self, params: torch.Tensor, envs: list[ReachEnv], targets: list[int]) -> np.ndarray:
+    def _run(self, params: torch.Tensor, envs: list[ReachEnv], targets: list) -> np.ndarray:
         start = time.perf_counter()
         n, p = len(envs), params.shape[0]
         for env, target in zip(envs, targets, strict=True):

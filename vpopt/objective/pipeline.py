@@ -52,6 +52,7 @@ from vpopt.objective.stages import STAGES
 from vpopt.objective.vae_attempts import attempt_seed as _attempt_seed  # noqa: F401
 from vpopt.objective.vae_attempts import int_seed, train_vae_attempts
 from vpopt.scene.config import SceneConfig
+from vpopt.scene.task import episode_targets
 from vpopt.scene.viewpoint import Viewpoint
 from vpopt.worldmodel.compute import resolved
 from vpopt.worldmodel.mdrnn import MDRNN
@@ -242,7 +243,8 @@ def _compute(viewpoint: Viewpoint, seed: int, budget: Budget, scene: SceneConfig
                          status="collapsed", timings={"data": wm.data_seconds},
                          controller=wm.retries(budget), **common)
     state, work = stages.controller_stage(run_dir, viewpoint, scene, wm.vae, wm.mdrnn, budget,
-                                          streams(seed)["cma"], bars, wm.latents, wm.data)
+                                          streams(seed)["cma"], bars, wm.latents, wm.data,
+                                          episode_targets(scene, seed))
     score = top_quartile_mean([r for _, r in state.curve])
     return RunResult(
         score=score, curve=list(state.curve), probe=wm.probe,

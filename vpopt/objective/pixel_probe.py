@@ -129,18 +129,18 @@ def simulate_rollouts(scene: SceneConfig, seed: int, settings: ProbeSettings) ->
     """Step ``settings.rollouts`` random episodes (no rendering); see the module doc.
 
     Cached per process: a screen of many views simulates once per seed."""
-    from vpopt.objective.data import brownian_actions
+    from vpopt.objective.data import brownian_actions, deal_targets, episode_start
     from vpopt.scene.env import ReachEnv
 
     ss_roll, ss_fold, _ = _streams(seed)
     rng, start, cpu = np.random.default_rng(ss_roll), time.perf_counter(), time.process_time()
     n, T = settings.rollouts, scene.episode_frames
-    targets = rng.permutation(np.arange(n) % scene.n_targets)
+    targets, centres = deal_targets(scene, n, rng)
     keep = max(T // settings.stride, 1)
     states, deltas, rollout = [], [], []
     with ReachEnv(Viewpoint(0.0, 45.0), scene) as env:
         for r in range(n):
-            env.start_episode(int(targets[r]))
+            episode_start(env, targets, centres, r)
             actions = brownian_actions(rng, T, scene.max_step)
             offset = int(rng.integers(T - settings.stride * (keep - 1)))
             frames = set((offset + settings.stride * np.arange(keep)).tolist())

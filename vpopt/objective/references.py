@@ -3,6 +3,10 @@
 All three are viewpoint-independent (none of them looks at the image), so they are computed
 once per (scene, controller budget, objective version) and cached under ``runs_dir/references``:
 
+In a scene with target regions each is over the scene's held-out targets (the episodes a
+run's logged evaluations use; the blind controller's fitness is seed 0's fitness set),
+``vpopt.scene.task.episode_targets``.
+
 - ``zero``: the arm never moves; mean episode total over the scene's targets.
 - ``oracle``: each frame steps straight at the true target, ``clip(x_target - x_tip)``.
 - ``blind``: a controller trained by the same CMA-ES budget on a constant input (it can
@@ -28,6 +32,7 @@ from vpopt.objective.lockstep import PopulationEvaluator
 from vpopt.objective.result import top_quartile_mean
 from vpopt.scene.config import SceneConfig
 from vpopt.scene.env import ReachEnv
+from vpopt.scene.task import episode_targets
 from vpopt.scene.viewpoint import Viewpoint
 
 N_PARAMS = 867
@@ -35,10 +40,11 @@ _CMA_FIELDS = ("generations", "popsize", "sigma0", "eval_every")
 
 
 def scripted_total(scene: SceneConfig, oracle: bool) -> float:
-    """Mean episode total over the targets for the oracle (or the zero-action) policy."""
+    """Mean episode total over the evaluation targets for the oracle (or the
+    zero-action) policy."""
     totals = []
     with ReachEnv(Viewpoint(0.0, 45.0), scene) as env:
-        for target in range(scene.n_targets):
+        for target in episode_targets(scene, 0).evaluation:
             env.start_episode(target)
             total = 0.0
             for _ in range(scene.episode_frames):
@@ -52,10 +58,16 @@ def scripted_total(scene: SceneConfig, oracle: bool) -> float:
 def blind_total(scene: SceneConfig, budget: Budget, state_path: Path | None = None) -> float:
     """The image-blind controller's score; its CMA-ES state is checkpointed at
     ``state_path`` (if given), so a killed computation resumes."""
-    targets = list(range(scene.n_targets))
-    with PopulationEvaluator(Viewpoint(0.0, 45.0), scene, None, None, targets,
-                             budget.popsize, blind=True) as ev:
-        state = cmaes.train(cmaes.real_fitness(ev.evaluate), ev.evaluate, N_PARAMS, budget,
+    episodes = episode_targets(scene, 0)
+
+    def evaluator(targets: tuple, candidates: int) -> PopulationEvaluator:
+        return PopulationEvaluator(Viewpoint(0.0, 45.0), scene, None, None, list(targets),
+                                   candidates, blind=True)
+
+    with evaluator(episodes.fitness, budget.popsize) as ev, \
+            evaluator(episodes.evaluation, 1) as held:
+        evaluation = ev.evaluate if episodes.shared else held.evaluate
+        state = cmaes.train(cmaes.real_fitness(ev.evaluate), evaluation, N_PARAMS, budget,
                             np.random.SeedSequence(0), state_path)
     return top_quartile_mean([r for _, r in state.curve])
 

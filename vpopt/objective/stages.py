@@ -8,7 +8,8 @@ fresh upstream result.
 from __future__ import annotations
 
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
 from pathlib import Path
 
 import numpy as np
@@ -23,11 +24,17 @@ from vpopt.objective.progress import Bars
 from vpopt.objective.references import N_PARAMS
 from vpopt.objective.warmstart import choose_start, fit_reward_gradient, lstm_states
 from vpopt.scene.config import SceneConfig
+from vpopt.scene.task import EpisodeTargets, episode_targets
 from vpopt.scene.viewpoint import Viewpoint
 from vpopt.worldmodel.checkpoint import CorruptCheckpointError, load_checkpoint, save_checkpoint
 from vpopt.worldmodel.compute import FrameEncoder
 from vpopt.worldmodel.mdrnn import MDRNN
-from vpopt.worldmodel.probe import probe_latents, probe_pixels
+from vpopt.worldmodel.probe import (
+    probe_latents,
+    probe_pixels,
+    probe_pixels_target,
+    probe_target,
+)
 from vpopt.worldmodel.train_mdrnn import train_mdrnn
 from vpopt.worldmodel.train_vae import train_vae
 from vpopt.worldmodel.vae import VAE
@@ -107,17 +114,38 @@ def latents(vae: VAE, frames: np.ndarray, budget: Budget) -> np.ndarray:
 
 def probe(z: np.ndarray, data: dict, train_idx: np.ndarray, held_idx: np.ndarray) -> dict:
     """Can the target's corner and the tip be read off the latent mean? (held-out frames;
-    the budget's ``probe_min_accuracy`` is applied by ``vpopt.objective.vae_attempts``)."""
+    the budget's ``probe_min_accuracy`` is applied by ``vpopt.objective.vae_attempts``).
+    Region data (``"drawn"`` in ``data``): where the target is (``target_r2``,
+    ``target_rmse``; ``probe_target``), the tip's R^2, and the corner probe only where
+    the scene has two places or more."""
     T = z.shape[1]
     corners = np.repeat(data["corners"][:, None], T, axis=1)
-    return probe_latents(z[train_idx], corners[train_idx], data["tips"][train_idx],
-                         z[held_idx], corners[held_idx], data["tips"][held_idx], n_classes=None)
+    if "drawn" not in data:
+        return probe_latents(z[train_idx], corners[train_idx], data["tips"][train_idx],
+                             z[held_idx], corners[held_idx], data["tips"][held_idx],
+                             n_classes=None)
+    out = dict(probe_target(z[train_idx], data["targets"][train_idx], z[held_idx],
+                            data["targets"][held_idx]))
+    tips = probe_target(z[train_idx], data["tips"][train_idx], z[held_idx],
+                        data["tips"][held_idx])
+    out["tip_r2"] = tips["target_r2"]
+    if len(np.unique(data["corners"])) > 1:
+        out.update({k: v for k, v in probe_latents(
+            z[train_idx], corners[train_idx], data["tips"][train_idx], z[held_idx],
+            corners[held_idx], data["tips"][held_idx], n_classes=None).items()
+            if k in ("corner_accuracy", "chance")})
+    out.update(n_train=int(train_idx.size * T), n_heldout=int(held_idx.size * T))
+    return out
 
 
 def pixel_probe(data: dict, train_idx: np.ndarray, held_idx: np.ndarray) -> dict:
     """What the run's frames show: the corner probe on their pixels (held-out rollouts;
-    ``vpopt.worldmodel.probe.probe_pixels``), the reference of ``probe_reference``."""
+    ``vpopt.worldmodel.probe.probe_pixels``), the reference of ``probe_reference``; for
+    region data where the target is (``probe_pixels_target``: ``target_r2``)."""
     frames, corners = data["frames"], data["corners"]
+    if "drawn" in data:
+        return probe_pixels_target(frames[train_idx], data["targets"][train_idx],
+                                   frames[held_idx], data["targets"][held_idx])
     return probe_pixels(frames[train_idx], corners[train_idx], frames[held_idx],
                         corners[held_idx])
 
@@ -146,19 +174,24 @@ def reward_model_start(mdrnn: MDRNN, z: np.ndarray, data: dict, scene: SceneConf
 def controller_stage(run_dir: Path, viewpoint: Viewpoint, scene: SceneConfig, vae: VAE,
                      mdrnn: MDRNN, budget: Budget, ss: np.random.SeedSequence,
                      bars: Bars, z: np.ndarray | None = None,
-                     data: dict | None = None) -> tuple[cmaes.CMAState, dict]:
+                     data: dict | None = None,
+                     episodes: EpisodeTargets | None = None) -> tuple[cmaes.CMAState, dict]:
     """Train the controller (in the scene or in the dream); returns the state and a record
     of the work done (``seconds``, real ``frames``, dream ``agent_steps``).
+
+    ``episodes``: the fitness and evaluation episodes (``vpopt.scene.task.
+    episode_targets``; default: a scene with no region's, every target once for both).
+    Where they differ (a region scene), the logged evaluations run the held-out targets
+    in an evaluator of their own, and the reward model's start is chosen on fitness.
 
     ``budget.controller_init = "reward_model"`` needs the rollouts' latents ``z`` and
     ``data`` (their actions and rewards) to choose where CMA-ES starts."""
     if budget.controller_init == "reward_model" and (z is None or data is None):
         raise ValueError("controller_init = 'reward_model' needs the rollouts' latents and data")
     start = time.perf_counter()
-    targets = list(range(scene.n_targets))
+    episodes = episodes or episode_targets(scene, 0)
     cma_ss, dream_ss = ss.spawn(2) if budget.controller_training == "dream" else (ss, None)
-    with PopulationEvaluator(viewpoint, scene, vae, mdrnn.cell(), targets, budget.popsize,
-                             device=budget.device, precision=budget.precision) as ev:
+    with _evaluators(viewpoint, scene, vae, mdrnn, budget, episodes) as (ev, held):
         fitness, dream = cmaes.real_fitness(ev.evaluate), None
         if dream_ss is not None:
             dream = DreamEvaluator(mdrnn, ev.first_latents(), scene.max_step,
@@ -172,14 +205,40 @@ def controller_stage(run_dir: Path, viewpoint: Viewpoint, scene: SceneConfig, va
         x0 = None
         if budget.controller_init == "reward_model":
             def x0():
-                return reward_model_start(mdrnn, z, data, scene, budget, ev.evaluate)
+                mean, record = reward_model_start(mdrnn, z, data, scene, budget, ev.evaluate)
+                if held is not ev:  # the start's score on the held-out targets (G = 0)
+                    record = {**record, "heldout_total": float(
+                        held.evaluate(np.asarray(mean)[None]).mean())}
+                return mean, record
         with bars.bar("CMA-ES", budget.generations, "gen") as tick:
             tick(done)
-            state = cmaes.train(fitness, ev.evaluate, N_PARAMS, budget, cma_ss,
+            state = cmaes.train(fitness, held.evaluate, N_PARAMS, budget, cma_ss,
                                 run_dir / "cma.pkl",
                                 lambda g, r: tick(reward=f"{r:.2f}"), x0=x0)
-        work = {"seconds": time.perf_counter() - start, "frames": ev.frames_run,
-                "scene_seconds": ev.seconds, "agent_steps": dream.steps_run if dream else 0,
+        both = (ev,) if held is ev else (ev, held)
+        work = {"seconds": time.perf_counter() - start,
+                "frames": sum(e.frames_run for e in both),
+                "scene_seconds": sum(e.seconds for e in both),
+                "agent_steps": dream.steps_run if dream else 0,
                 "dream_seconds": dream.seconds if dream else 0.0,
                 "generations_run": state.generation - done}
     return state, work
+
+
+@contextmanager
+def _evaluators(viewpoint: Viewpoint, scene: SceneConfig, vae: VAE, mdrnn: MDRNN,
+                budget: Budget, episodes: EpisodeTargets
+                ) -> Iterator[tuple[PopulationEvaluator, PopulationEvaluator]]:
+    """The fitness evaluator and the evaluation one: the same object where the episodes
+    are shared, else a one-candidate evaluator of the held-out targets beside it."""
+    def make(targets: tuple, candidates: int) -> PopulationEvaluator:
+        return PopulationEvaluator(viewpoint, scene, vae, mdrnn.cell(), list(targets),
+                                   candidates, device=budget.device,
+                                   precision=budget.precision)
+
+    with make(episodes.fitness, budget.popsize) as ev:
+        if episodes.shared:
+            yield ev, ev
+            return
+        with make(episodes.evaluation, 1) as held:
+            yield ev, held

@@ -13,6 +13,15 @@ A VAE attempt fails in one of two ways:
   ``probe_min_accuracy`` times the pixel probe's on the same frames (``reads_target``),
   so a camera whose obstacle hides the target is not retrained for what it cannot show.
 
+In a region scene the miss check reads ``target_r2`` (where the target is) in place of
+the corner accuracy (``cue``), against the pixels' ``target_r2`` on the same frames.
+
+The budget's ``vae_miss_rule`` says what a miss costs. ``retry`` (``decision``): what
+follows. ``record`` (``perception``): a miss is recorded, with the pixels' reading, and
+the attempt is kept; only a collapse (a fault) is retrained. A VAE that cannot learn what
+its view shows is then the measurement, paid for once, not a fault retried until a lucky
+seed passes.
+
 A failed attempt is retrained from the next derived seed (attempt ``k > 0``: the VAE
 stream's child keyed ``(k,)``, ``attempt_seed``), at most ``budget.vae_attempts``
 trainings in all, and every failure is recorded with its seconds (a retry is part of
@@ -103,7 +112,8 @@ def train_vae_attempts(run_dir: Path, data: dict, train_idx: np.ndarray,
         z = stages.latents(vae, data["frames"], budget)
         probe = stages.probe(z, data, train_idx, held_idx)
         found = reads_target(probe, data, train_idx, held_idx, budget, pixels)
-        if found or prior.get("kept") or attempt == budget.vae_attempts - 1:
+        if found or prior.get("kept") or attempt == budget.vae_attempts - 1 \
+                or budget.vae_miss_rule == "record":
             if not found and not prior.get("kept"):
                 misses.append(_miss(attempt, meta, probe))
             return VAEAttempts(vae, meta, z, probe, collapses, misses, attempt)
@@ -123,14 +133,22 @@ def reads_target(probe: dict, data: dict, train_idx: np.ndarray, held_idx: np.nd
     ``pixel_corner_accuracy``). The pixel probe runs only below the threshold, so an
     attempt that passes outright trains and records exactly what it did without it;
     ``memo`` keeps its reading for the run's later attempts (the same frames)."""
-    verdict = probe_verdict(probe["corner_accuracy"], budget)
+    key = cue(probe)
+    verdict = probe_verdict(probe[key], budget)
     if verdict is not None:
         return verdict
     memo = {} if memo is None else memo
     if "pixels" not in memo:
-        memo["pixels"] = stages.pixel_probe(data, train_idx, held_idx)["corner_accuracy"]
-    shown = probe["pixel_corner_accuracy"] = memo["pixels"]
-    return bool(probe_verdict(probe["corner_accuracy"], budget, shown))
+        memo["pixels"] = stages.pixel_probe(data, train_idx, held_idx)[key]
+    shown = probe[f"pixel_{key}"] = memo["pixels"]
+    return bool(probe_verdict(probe[key], budget, shown))
+
+
+def cue(probe: dict) -> str:
+    """The probe statistic the miss check reads: ``corner_accuracy`` (which named target
+    is lit), or in a region scene ``target_r2`` (where the target is: held-out R^2 of its
+    centre, 1 = read exactly, 0 = no better than the region's mean)."""
+    return "target_r2" if "target_r2" in probe else "corner_accuracy"
 
 
 def probe_verdict(accuracy: float, budget: Budget, pixels: float | None = None
@@ -148,11 +166,11 @@ def probe_verdict(accuracy: float, budget: Budget, pixels: float | None = None
 
 
 def _miss(attempt: int, meta: dict, probe: dict) -> dict:
-    shown = {"pixel_corner_accuracy": float(probe["pixel_corner_accuracy"])
-             } if "pixel_corner_accuracy" in probe else {}
-    return {"attempt": attempt, "seconds": float(meta["seconds"]),
-            "corner_accuracy": float(probe["corner_accuracy"]),
-            "chance": float(probe["chance"]), **shown}
+    key = cue(probe)
+    shown = {f"pixel_{key}": float(probe[f"pixel_{key}"])} if f"pixel_{key}" in probe else {}
+    chance = {"chance": float(probe["chance"])} if key == "corner_accuracy" else {}
+    return {"attempt": attempt, "seconds": float(meta["seconds"]), key: float(probe[key]),
+            **chance, **shown}
 
 
 def _keep_latest_miss(run_dir: Path, data: dict, train_idx: np.ndarray,

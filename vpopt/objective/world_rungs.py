@@ -51,6 +51,7 @@ from vpopt.objective.progress import Bars
 from vpopt.objective.references import normalise, references
 from vpopt.objective.result import RunResult, package_versions
 from vpopt.scene.config import SceneConfig
+from vpopt.scene.task import episode_targets
 from vpopt.scene.viewpoint import Viewpoint
 
 STAGES_NAME = "vpopt.objective.world_rungs:stages"
@@ -169,13 +170,22 @@ def reward_model_result(wm: pipeline.WorldModel, common: dict, viewpoint: Viewpo
                          status="collapsed", controller=record, timings=stage_seconds(wm),
                          **common)
     start = time.perf_counter()
-    with PopulationEvaluator(viewpoint, scene, wm.vae, wm.mdrnn.cell(),
-                             list(range(scene.n_targets)), budget.popsize,
-                             device=budget.device, precision=budget.precision) as ev:
-        _, init = stages.reward_model_start(wm.mdrnn, wm.latents, wm.data, scene,
-                                            budget, ev.evaluate)
+    episodes = episode_targets(scene, common["seed"])
+
+    def evaluator(targets: tuple, candidates: int) -> PopulationEvaluator:
+        return PopulationEvaluator(viewpoint, scene, wm.vae, wm.mdrnn.cell(), list(targets),
+                                   candidates, device=budget.device,
+                                   precision=budget.precision)
+
+    with evaluator(episodes.fitness, budget.popsize) as ev:
+        x0, init = stages.reward_model_start(wm.mdrnn, wm.latents, wm.data, scene,
+                                             budget, ev.evaluate)
         frames = ev.frames_run
     score = float(max(init["totals"]))
+    if not episodes.shared:  # a region scene: the chosen start on the held-out targets
+        with evaluator(episodes.evaluation, 1) as held:
+            score = float(held.evaluate(np.asarray(x0)[None]).mean())
+            frames += held.frames_run
     record.update(init=init, frames=int(frames))
     return RunResult(score=score, curve=[(0, score)], references=refs,
                      normalised_score=normalise(score, refs), controller=record,

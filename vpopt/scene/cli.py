@@ -112,8 +112,9 @@ def _labels(views: Sequence[Viewpoint], scene: SceneConfig, hidden: bool) -> lis
 
     with Occlusion(scene) as occlusion:
         seen = occlusion.visible_many(views)
-    return [f"{label}\nhidden: " + (", ".join(n for n, v in zip(scene.target_names, row,
-                                                                strict=True) if not v) or "none")
+        names = [n for n, _ in occlusion.targets]  # a region's points: region[i]
+    return [f"{label}\nhidden: " + (", ".join(n for n, v in zip(names, row, strict=True)
+                                              if not v) or "none")
             for label, row in zip(labels, seen, strict=True)]
 
 

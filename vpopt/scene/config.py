@@ -15,6 +15,7 @@ from typing import Any
 
 from vpopt.config import doc
 from vpopt.scene.parts import CameraRegion, Obstacle, Target
+from vpopt.scene.regions import TargetRegion
 
 #: The four target corners of the table's reachable area (paper Figs. 6 a, c, d, f), as
 #: (x, y) in the robot base frame: near/far along +x, right/left along y.
@@ -95,6 +96,17 @@ class SceneConfig:
     targets: tuple[Target, ...] = doc(
         "targets as named positions of the sphere's centre (world frame, metres), instead "
         "of target_corners", default=())
+    target_regions: tuple[TargetRegion, ...] = doc(
+        "regions the target may be anywhere in (box, disc, segment; vpopt.scene.regions), "
+        "instead of or beside named targets", default=())
+    fitness_targets: int = doc(
+        "with target_regions: region points in each seed's CMA-ES fitness set (K), drawn "
+        "from the seed alone, so every candidate and viewpoint of a seed meet them",
+        default=4)
+    heldout_targets: int = doc(
+        "with target_regions: region points of the held-out set the logged evaluation (the "
+        "score) and the references use; one draw for the scene, apart from every fitness "
+        "set", default=16)
     surface: str = doc("what the robot stands on: table (the paper's) or floor",
                        default="table")
     obstacles: tuple[Obstacle, ...] = doc("static boxes and cylinders (vpopt.scene.parts."
@@ -189,7 +201,10 @@ class SceneConfig:
 
     def _check_targets(self) -> None:
         targets = tuple(Target.from_dict(t) for t in self.targets)
+        regions = tuple(TargetRegion.from_dict(r) for r in self.target_regions)
         corners = tuple(self.target_corners)
+        if regions and not targets and corners == tuple(CORNERS):
+            corners = ()  # regions replace the default corners, as positions do
         if targets:
             # positions replace the sites: the default corners give way, others conflict
             if corners and corners != tuple(CORNERS):
@@ -198,23 +213,49 @@ class SceneConfig:
             names = [t.name for t in targets]
             if len(set(names)) != len(names):
                 raise ValueError(f"target names must be unique, got {names}")
-        elif not corners:
+        elif not corners and not regions:
             raise ValueError("target_corners must name at least one corner")
         for c in corners:
             if c not in SITES:
                 raise ValueError(f"unknown target corner {c!r}; allowed: {', '.join(SITES)}")
         object.__setattr__(self, "targets", targets)
         object.__setattr__(self, "target_corners", corners)
+        object.__setattr__(self, "target_regions", regions)
+        self._check_region_sets()
+
+    def _check_region_sets(self) -> None:
+        names = [*(t.name for t in self.targets), *self.target_corners,
+                 *(r.name for r in self.target_regions)]
+        if len(set(names)) != len(names):
+            raise ValueError(f"target and region names must be unique, got {names}")
+        for key in ("fitness_targets", "heldout_targets"):
+            value = getattr(self, key)
+            if isinstance(value, bool) or not isinstance(value, int) or value < 1:
+                raise ValueError(f"{key} must be an integer >= 1, got {value!r}")
+            if not self.target_regions and value != getattr(_DEFAULTS, key):
+                raise ValueError(f"{key} applies to target_regions, and this scene has none")
 
     # --- the targets, by index ---------------------------------------------------------
     @property
     def n_targets(self) -> int:
-        """How many places the target may be; episodes and rollouts index them 0..n-1."""
-        return len(self.targets) or len(self.target_corners)
+        """How many places the target may be (named targets, then regions); rollouts
+        index them 0..n-1 (a region's rollouts each draw a point of it)."""
+        return len(self.named_targets) + len(self.target_regions)
+
+    @property
+    def has_regions(self) -> bool:
+        """Whether the target can be anywhere in a region (``vpopt.scene.regions``)."""
+        return bool(self.target_regions)
+
+    @property
+    def named_targets(self) -> tuple[str, ...]:
+        """The names of the fixed targets (positions or table sites), in index order."""
+        return tuple(t.name for t in self.targets) or self.target_corners
 
     @property
     def target_names(self) -> tuple[str, ...]:
-        return tuple(t.name for t in self.targets) or self.target_corners
+        """Every place's name: the named targets, then the regions."""
+        return self.named_targets + tuple(r.name for r in self.target_regions)
 
     def target_index(self, name: str) -> int:
         """Index of the target called ``name``; ``ValueError`` listing the names if none."""
@@ -234,7 +275,7 @@ class SceneConfig:
             value = getattr(self, f.name)
             if f.name in KEYED_ALWAYS or value == getattr(default, f.name):
                 continue
-            if f.name in ("targets", "obstacles"):
+            if f.name in ("targets", "obstacles", "target_regions"):
                 d[f.name] = [item.to_dict() for item in value]
             elif f.name == "camera_region":
                 d[f.name] = value.to_dict()
@@ -253,9 +294,21 @@ class SceneConfig:
         from vpopt.config import replace_checked
 
         data = dict(data)
-        for name, part in (("targets", Target), ("obstacles", Obstacle)):
+        for name, part in (("targets", Target), ("obstacles", Obstacle),
+                           ("target_regions", TargetRegion)):
             if name in data:
                 data[name] = tuple(part.from_dict(item) for item in data[name])
         if "camera_region" in data:
             data["camera_region"] = CameraRegion.from_dict(data["camera_region"])
         return replace_checked(cls(), data)
+
+
+class _FieldDefaults:
+    """``SceneConfig``'s field defaults without building one (its checks use them)."""
+
+    def __getattr__(self, name: str) -> Any:
+        field = SceneConfig.__dataclass_fields__[name]
+        return field.default
+
+
+_DEFAULTS = _FieldDefaults()

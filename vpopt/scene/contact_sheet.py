@@ -30,14 +30,17 @@ def render_all_targets(viewpoints: Sequence[Viewpoint], config: SceneConfig,
                        size: int) -> list[np.ndarray]:
     """Like :func:`render_views` with every target drawn at once: each target is rendered
     alone and its pixels (where it changes the image, so only what is visible) laid over
-    the image without a target. The arm is at home."""
+    the image without a target (a target region's extreme points stand for it). The arm
+    is at home."""
     out = []
     with ReachEnv(viewpoints[0], config) as env:
         env.start_episode(0)
         home = env.state()
         away = dataclasses.replace(home, target=(9.0, 9.0, -9.0))  # out of every view
+        places = [pos for _, pos in env.task.targets] + [  # a region by its extreme points
+            p for region in config.target_regions for p in region.extreme_points()]
         states = [away] + [dataclasses.replace(home, target=tuple(float(v) for v in pos))
-                           for _, pos in env.task.targets]
+                           for pos in places]
         for vp in viewpoints:
             env.set_viewpoint(vp)
             images = env.renderer.render_batch(states, env.camera(size))

@@ -10,7 +10,8 @@ side in one process.
 
 Episode contract: ``reset(target=None, seed=None)`` puts the arm at the home pose and the
 target at one of the scene's targets (an index, or its name; drawn from the env's RNG if
-``None``, which ``seed`` re-seeds), and returns the first image. Each of exactly
+``None``, which ``seed`` re-seeds; a centre ``(3,)`` or a region's name or index puts it
+at that point or a draw of that region), and returns the first image. Each of exactly
 ``episode_frames`` calls to ``step(action)`` moves the tip by ``clip(action, -max_step,
 max_step)`` metres (per axis) through IK, renders, and returns ``-||x_target - x_tip||``
 for the frame. There is no early termination. ``start_episode`` and ``apply`` do the same
@@ -57,22 +58,38 @@ class ReachEnv:
         self.frame = 0
 
     # --- episode ---------------------------------------------------------------------
-    def _index(self, target: int | str | None) -> int:
-        if target is None:
-            return int(self._rng.integers(self.task.n_targets))
-        if isinstance(target, str):
-            return self.config.target_index(target)
-        return target
+    def _draw(self, place: int | None = None) -> np.ndarray:
+        """A point of place ``place`` (a named target's centre, or a region's uniform
+        draw; ``None``: a place drawn first), from the env's RNG."""
+        cfg, named = self.config, len(self.config.named_targets)
+        if place is None:
+            place = int(self._rng.integers(cfg.n_targets))
+        if place < named:
+            self.task.reset(place)
+            return self.task.target
+        return cfg.target_regions[place - named].sample(self._rng, 1)[0]
 
-    def start_episode(self, target: int | str | None = None, seed: int | None = None) -> int:
-        """Home pose, target ``target`` (see the module doc); returns the target's index."""
+    def start_episode(self, target: int | str | np.ndarray | None = None,
+                      seed: int | None = None) -> int:
+        """Home pose, target ``target`` (see the module doc; a centre ``(3,)`` puts it
+        there, a region's name draws a point of it); returns the target's index
+        (``vpopt.scene.task.DRAWN`` for a drawn point)."""
         if seed is not None:
             self._rng = np.random.default_rng(seed)
-        index = self._index(target)
-        self.task.reset(index)
+        if isinstance(target, str):
+            target = self.config.target_index(target)
+        if target is None:
+            target = self._draw() if self.config.has_regions else int(
+                self._rng.integers(self.task.n_targets))
+        elif not isinstance(target, np.ndarray) and target >= len(self.config.named_targets):
+            target = self._draw(int(target))
+        if isinstance(target, np.ndarray):
+            self.task.place(target)
+        else:
+            self.task.reset(target)
         self.robot.reset()
         self.frame = 0
-        return index
+        return self.task.index
 
     def reset(self, target: int | str | None = None, seed: int | None = None, *,
               corner: str | None = None) -> np.ndarray:

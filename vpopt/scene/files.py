@@ -5,9 +5,10 @@
 
 Every field, unit and frame is in ``docs/scenes.md``. Sections: ``[robot]``,
 ``[camera]``, ``[camera_region]``, ``[episode]``, ``[target]``, ``[[targets]]``,
-``[[obstacles]]``, and the top-level ``surface`` and ``description``. A field the file
-leaves out takes ``SceneConfig``'s default, so ``scenes/paper.toml`` is exactly
-``SceneConfig()`` and its runs keep their keys.
+``[[target_regions]]`` (``vpopt.scene.regions``), ``[[obstacles]]``, and the top-level
+``surface`` and ``description``. A field the file leaves out takes ``SceneConfig``'s
+default, so ``scenes/paper.toml`` is exactly ``SceneConfig()`` and its runs keep their
+keys.
 
 Errors are one line, ``ValueError: <file>: <field>: <what is wrong>``, raised before
 anything runs: an unknown field (the allowed ones listed), a wrong type, and the checks
@@ -25,6 +26,7 @@ from typing import Any
 from vpopt.config import read_toml
 from vpopt.scene.config import ROBOTS, SITES, SceneConfig
 from vpopt.scene.parts import CameraRegion, Obstacle, Target
+from vpopt.scene.regions import TargetRegion
 
 #: The shipped scenes, ``scenes/<name>.toml`` at the top of a source checkout.
 SCENES_DIR = Path(__file__).resolve().parents[2] / "scenes"
@@ -43,7 +45,9 @@ SECTIONS: dict[str, dict[str, tuple[str, type]]] = {
                "radius": ("radius", float), "image_size": ("image_size", int)},
     "camera_region": {"pan": ("pan", list), "tilt": ("tilt", list), "radius": ("radius", list)},
     "episode": {"frames": ("episode_frames", int), "max_step": ("max_step", float)},
-    "target": {"diameter": ("target_diameter", float)},
+    "target": {"diameter": ("target_diameter", float),
+               "fitness_targets": ("fitness_targets", int),
+               "heldout_targets": ("heldout_targets", int)},
 }
 TOP_LEVEL = {"description": str, "surface": str}
 #: What the file keys that are not a SceneConfig field of their own mean (the reference
@@ -55,7 +59,8 @@ KEY_HELP = {
                      "= [r, r]; give one of them)",
 }
 LISTS = {"targets": ("name", "position"),
-         "obstacles": tuple(f.name for f in dataclasses.fields(Obstacle))}
+         "obstacles": tuple(f.name for f in dataclasses.fields(Obstacle)),
+         "target_regions": tuple(f.name for f in dataclasses.fields(TargetRegion))}
 
 
 def scene_path(name_or_path: str | os.PathLike) -> Path:
@@ -189,10 +194,11 @@ def scene_from_dict(data: dict[str, Any], folder: Path = Path(".")) -> SceneConf
     if "targets" in data:
         diameter = fields.get("target_diameter", SceneConfig().target_diameter)
         fields.update(_targets(data["targets"], diameter))
-    if "obstacles" in data:
-        if not isinstance(data["obstacles"], list):
-            raise ValueError(f"obstacles: expected a [[obstacles]] list, got {data['obstacles']!r}")
-        fields["obstacles"] = tuple(_obstacle(i, o) for i, o in enumerate(data["obstacles"]))
+    for key, part in (("obstacles", Obstacle), ("target_regions", TargetRegion)):
+        if key in data:
+            if not isinstance(data[key], list):
+                raise ValueError(f"{key}: expected a [[{key}]] list, got {data[key]!r}")
+            fields[key] = tuple(_part(key, part, i, o) for i, o in enumerate(data[key]))
     _robot(fields, loader, folder)
     _camera(fields, loader)
     try:
@@ -201,15 +207,17 @@ def scene_from_dict(data: dict[str, Any], folder: Path = Path(".")) -> SceneConf
         raise ValueError(str(exc)) from None
 
 
-def _obstacle(i: int, table: Any) -> Obstacle:
-    table = _table(f"obstacles[{i}]", table, LISTS["obstacles"])
+def _part(key: str, part: type, i: int, table: Any) -> Any:
+    """Entry ``i`` of a ``[[key]]`` list as a ``part`` (``Obstacle``, ``TargetRegion``)."""
+    table = _table(f"{key}[{i}]", table, LISTS[key])
     try:
-        return Obstacle(**table)
+        return part(**table)
     except TypeError:
-        missing = [k for k in ("name", "shape", "position", "size") if k not in table]
-        raise ValueError(f"obstacles[{i}]: missing {', '.join(missing)}") from None
+        missing = [f.name for f in dataclasses.fields(part)
+                   if f.default is dataclasses.MISSING and f.name not in table]
+        raise ValueError(f"{key}[{i}]: missing {', '.join(missing)}") from None
     except ValueError as exc:
-        raise ValueError(f"obstacles[{i}]: {exc}") from None
+        raise ValueError(f"{key}[{i}]: {exc}") from None
 
 
 def load_scene(name_or_path: str | os.PathLike, validate: bool = True) -> SceneConfig:

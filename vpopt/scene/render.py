@@ -85,7 +85,7 @@ def build_scene(sim: Simulator, config: SceneConfig) -> None:
     with sim.no_rendering():
         build_static(sim, config)
         load_arm(sim, robot_spec(config), config.visual_detail)
-        first = make_task(config).targets[0][1]
+        first = make_task(config).target
         sim.create_sphere("target", config.target_diameter / 2.0, first, TARGET_RGBA)
         for obstacle in config.obstacles:
             build_obstacle(sim, obstacle)

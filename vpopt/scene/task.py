@@ -8,6 +8,11 @@ Two ways to say where the targets are, one ``Task`` each:
 - :class:`PositionTask`: any number of named positions of the sphere's centre
   (``SceneConfig.targets``, as a scene file lists them).
 
+A scene with target regions (:mod:`vpopt.scene.regions`) gets a :class:`PositionTask`
+of its named targets (perhaps none), and each episode puts the target at a drawn point
+(``place``) instead of at an index (``reset``); :func:`episode_targets` says which episodes
+a seed's CMA-ES fitness and logged evaluation run.
+
 Neither holds a body: the target is drawn by the renderer from the
 :class:`~vpopt.scene.interfaces.SceneState`. The episode total is the sum over its
 frames (paper Eqs. 2 and 3), in metres.
@@ -16,24 +21,33 @@ frames (paper Eqs. 2 and 3), in metres.
 from __future__ import annotations
 
 from collections.abc import Sequence
+from dataclasses import dataclass
 
 import numpy as np
 
 from vpopt.scene.config import SITES, SceneConfig
 from vpopt.scene.interfaces import Task
 from vpopt.scene.parts import Target
+from vpopt.scene.regions import check_disjoint, fitness_set, heldout_set
+
+#: ``PositionTask.index`` while the target is at a drawn point, not a named target
+DRAWN = -1
 
 TARGET_RGBA = (0.9, 0.05, 0.05, 1.0)
 
 
 class PositionTask(Task):
-    """Targets at given centres; ``reset(index)`` picks one."""
+    """Targets at given centres; ``reset(index)`` picks one, ``place(position)`` puts the
+    target anywhere (a region's draw). ``start``: where a task with no named target
+    begins (a region's point), before its first ``place``."""
 
-    def __init__(self, targets: Sequence[Target]) -> None:
-        if not targets:
+    def __init__(self, targets: Sequence[Target], start: Sequence[float] | None = None
+                 ) -> None:
+        if not targets and start is None:
             raise ValueError("a task needs at least one target")
         self._targets = tuple((t.name, np.array(t.position, dtype=float)) for t in targets)
-        self._index = 0
+        self._index = 0 if targets else DRAWN
+        self._drawn = None if targets else np.array(start, dtype=float)
 
     @property
     def targets(self) -> tuple[tuple[str, np.ndarray], ...]:
@@ -50,13 +64,28 @@ class PositionTask(Task):
             names = ", ".join(f"{i}: {n}" for i, (n, _) in enumerate(self._targets))
             raise ValueError(f"target index {index} is out of range; this scene has {names}")
         self._index = int(index)
+        self._drawn = None
+
+    def place(self, position: Sequence[float]) -> None:
+        """Put the target's centre at ``position`` (metres); ``index`` becomes ``DRAWN``."""
+        p = np.array(position, dtype=float).reshape(-1)
+        if p.shape != (3,) or not np.all(np.isfinite(p)):
+            raise ValueError(f"a target position must be 3 finite numbers, got {position!r}")
+        self._index, self._drawn = DRAWN, p
+
+    def _current(self) -> np.ndarray:
+        return self._drawn if self._drawn is not None else self._targets[self._index][1]
 
     @property
     def target(self) -> np.ndarray:
-        return self._targets[self._index][1].copy()
+        return self._current().copy()
+
+    @property
+    def name(self) -> str:
+        return "drawn" if self._drawn is not None else self._targets[self._index][0]
 
     def reward(self, tip: np.ndarray) -> float:
-        return -float(np.linalg.norm(self._targets[self._index][1] - tip))
+        return -float(np.linalg.norm(self._current() - tip))
 
 
 def site_position(site: str, radius: float, table_top: float = 0.0) -> np.ndarray:
@@ -75,8 +104,53 @@ class TableCornerTask(PositionTask):
         super().__init__([Target(s, tuple(site_position(s, radius, table_top))) for s in sites])
 
 
+def named_targets(config: SceneConfig) -> tuple[Target, ...]:
+    """The scene's fixed targets with their centres: its positions, or its table sites."""
+    if config.targets:
+        return config.targets
+    radius = config.target_diameter / 2.0
+    return tuple(Target(s, tuple(site_position(s, radius))) for s in config.target_corners)
+
+
 def make_task(config: SceneConfig) -> PositionTask:
-    """The scene's task: positions if it lists them, else its table sites."""
+    """The scene's task: positions if it lists them, else its table sites; a region
+    scene's task starts at its first place (a named target, else the first region's
+    first extreme point)."""
     if config.targets:
         return PositionTask(config.targets)
-    return TableCornerTask(config.target_corners, config.target_diameter / 2.0)
+    if config.target_corners:
+        return TableCornerTask(config.target_corners, config.target_diameter / 2.0)
+    return PositionTask((), start=config.target_regions[0].extreme_points()[0])
+
+
+#: an episode's target: a named target's index, or a drawn centre ``(3,)``
+EpisodeTarget = int | np.ndarray
+
+
+@dataclass(frozen=True)
+class EpisodeTargets:
+    """The episodes of one seed's controller: ``fitness`` (each CMA-ES candidate's) and
+    ``evaluation`` (the logged evaluations a score summarises, and the references)."""
+
+    fitness: tuple[EpisodeTarget, ...]
+    evaluation: tuple[EpisodeTarget, ...]
+
+    @property
+    def shared(self) -> bool:
+        """Whether fitness and evaluation are the same episodes (a scene with no region)."""
+        return self.fitness is self.evaluation
+
+
+def episode_targets(config: SceneConfig, seed: int) -> EpisodeTargets:
+    """A scene with no region: every named target once, for fitness and evaluation alike
+    (the paper's episodes). With regions: the named targets and ``fitness_targets``
+    region points drawn from ``seed`` alone, and the scene's ``heldout_targets`` points
+    (``vpopt.scene.regions``); ``ValueError`` if the two overlap."""
+    if not config.has_regions:
+        every = tuple(range(config.n_targets))
+        return EpisodeTargets(every, every)
+    named = np.array([t.position for t in named_targets(config)], float).reshape(-1, 3)
+    fit = fitness_set(named, config.target_regions, config.fitness_targets, seed)
+    held = heldout_set(config.target_regions, config.heldout_targets)
+    check_disjoint(fit, held)
+    return EpisodeTargets(tuple(fit), tuple(held))

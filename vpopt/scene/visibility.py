@@ -7,6 +7,11 @@ rays from the camera eye reaches the sphere's camera-facing surface (its centre 
 points 0.7 radius off-centre) without hitting a colliding body: the colliding obstacles
 and the arm at its home pose (its stock URDF's collision shapes). Hidden thus means hidden
 entirely. The arm moves during an episode, so this is the view at the start of one.
+
+A target region is seen through its extreme points (``TargetRegion.extreme_points``: a
+box's corners, a disc's centre and rim, a segment's ends and middle), each a column of its
+own named ``region[i]`` (``visibility_points``): a region every point of which is seen from
+a view is seen whole from it, as far as a ray cast can tell.
 """
 
 from __future__ import annotations
@@ -22,11 +27,19 @@ from vpopt.scene.projection import camera_frame, in_image
 from vpopt.scene.render import build_obstacle
 from vpopt.scene.robot import load_arm, robot_spec
 from vpopt.scene.sim import Simulator
-from vpopt.scene.task import make_task
+from vpopt.scene.task import named_targets
 from vpopt.scene.viewpoint import Viewpoint
 
 #: Off-centre sample points, as fractions of the radius along the view's right and up.
 _OFFSETS = ((0.0, 0.0), (0.7, 0.0), (-0.7, 0.0), (0.0, 0.7), (0.0, -0.7))
+
+
+def visibility_points(scene: SceneConfig) -> tuple[tuple[str, np.ndarray], ...]:
+    """The points a ray cast tries: each named target's centre, then each region's
+    extreme points, ``(name, centre)`` with ``region[i]`` names (the module doc)."""
+    named = tuple((t.name, np.array(t.position, float)) for t in named_targets(scene))
+    return named + tuple((f"{r.name}[{i}]", p) for r in scene.target_regions
+                         for i, p in enumerate(r.extreme_points()))
 
 
 class Occlusion:
@@ -34,7 +47,7 @@ class Occlusion:
 
     def __init__(self, scene: SceneConfig) -> None:
         self.scene = scene
-        self.targets = make_task(scene).targets
+        self.targets = visibility_points(scene)
         self.radius = scene.target_diameter / 2.0
         self.sim = Simulator()
         load_arm(self.sim, robot_spec(scene), "stock")  # at home: collision shapes kept
@@ -153,7 +166,8 @@ def region_report(scene: SceneConfig, pan_step: float = 5.0, tilt_step: float = 
         if not hit.any():
             lines.append(f"{k} hidden: no views")
             continue
-        which = sorted({" + ".join(n for n, h in zip(scene.target_names, mask[t, p], strict=True)
+        names = [n for n, _ in visibility_points(scene)]
+        which = sorted({" + ".join(n for n, h in zip(names, mask[t, p], strict=True)
                                    if h) for t, p in np.argwhere(hit)})
         share = 100 * (area * hit).sum() / area.sum()
         lines.append(f"{k} hidden: {int(hit.sum())} views, {share:.1f}% of the region's area "
