@@ -37,6 +37,7 @@ def _benchmark(name: str):
     sys.path.insert(0, str(BENCHMARKS))  # the scripts import their sibling modules
     spec = importlib.util.spec_from_file_location(name, BENCHMARKS / f"{name}.py")
     module = importlib.util.module_from_spec(spec)
+    sys.modules[name] = module  # a dataclass looks its module up there
     spec.loader.exec_module(module)
     return module
 

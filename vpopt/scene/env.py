@@ -81,7 +81,8 @@ class ReachEnv:
         if target is None:
             target = self._draw() if self.config.has_regions else int(
                 self._rng.integers(self.task.n_targets))
-        elif not isinstance(target, np.ndarray) and target >= len(self.config.named_targets):
+        elif (not isinstance(target, np.ndarray) and self.config.has_regions
+              and len(self.config.named_targets) <= target < self.config.n_targets):
             target = self._draw(int(target))
         if isinstance(target, np.ndarray):
             self.task.place(target)
