@@ -106,3 +106,14 @@ def test_a_region_run_scores_on_held_out_targets_and_resumes_to_the_same_score(
     assert result.controller["frames"] == 6 * 4 * 3 * 50 + 3 * 5 * 50
     again = evaluate(Viewpoint(0, 30), 3, get_budget("smoke"), tmp_path, region_scene)
     assert again.cached and again.score == result.score
+
+
+def test_the_geometry_map_peaks_where_the_truth_says_and_the_cli_refuses_named_targets():
+    from vpopt.scene.perception import geometry_map, main
+
+    scene = load_scene("perception-depth")
+    held = episode_targets(scene, 0).evaluation[:4]
+    cost = geometry_map(scene, [0.0, 90.0], [15.0], held)
+    assert cost.shape == (1, 2) and cost[0, 0] > 2.0 > 0.1 > cost[0, 1]
+    with pytest.raises(SystemExit, match="no target regions"):
+        main(["paper"])

@@ -180,7 +180,8 @@ def controller_stage(run_dir: Path, viewpoint: Viewpoint, scene: SceneConfig, va
     of the work done (``seconds``, real ``frames``, dream ``agent_steps``).
 
     ``episodes``: the fitness and evaluation episodes (``vpopt.scene.task.
-    episode_targets``; default: a scene with no region's, every target once for both).
+    episode_targets``; default, for a scene with no region only: every target once for
+    both).
     Where they differ (a region scene), the logged evaluations run the held-out targets
     in an evaluator of their own, and the reward model's start is chosen on fitness.
 
@@ -188,6 +189,9 @@ def controller_stage(run_dir: Path, viewpoint: Viewpoint, scene: SceneConfig, va
     ``data`` (their actions and rewards) to choose where CMA-ES starts."""
     if budget.controller_init == "reward_model" and (z is None or data is None):
         raise ValueError("controller_init = 'reward_model' needs the rollouts' latents and data")
+    if episodes is None and scene.has_regions:
+        raise ValueError("a region scene's controller needs its seed's episodes "
+                         "(vpopt.scene.task.episode_targets(scene, seed))")
     start = time.perf_counter()
     episodes = episodes or episode_targets(scene, 0)
     cma_ss, dream_ss = ss.spawn(2) if budget.controller_training == "dream" else (ss, None)

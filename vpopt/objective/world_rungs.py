@@ -298,7 +298,8 @@ def nested_run(spec: RunSpec, viewpoint: Viewpoint, seed: int, controller: int,
         else:
             state, _ = stages.controller_stage(
                 out_dir, viewpoint, spec.scene, wm.vae, wm.mdrnn, budget,
-                controller_stream(seed, controller), bars, wm.latents, wm.data)
+                controller_stream(seed, controller), bars, wm.latents, wm.data,
+                episode_targets(spec.scene, seed))
             score, status = top_quartile_mean([r for _, r in state.curve]), "ok"
     record = {"score": float(score), "status": status, "run_dir": str(out_dir),
               "seconds": time.perf_counter() - start, "compute": payload["compute"]}

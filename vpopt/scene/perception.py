@@ -94,3 +94,60 @@ def geometry_cost(scene: SceneConfig, viewpoint: Viewpoint, targets: Sequence[np
     total, reward units, >= 0 up to the oracle's own clipping)."""
     totals = pixel_limited_totals(scene, viewpoint, targets, pixel)
     return float(np.mean(totals[:, 0] - totals[:, 1]))
+
+
+def geometry_map(scene: SceneConfig, pans: Sequence[float], tilts: Sequence[float],
+                 targets: Sequence[np.ndarray], pixel: float = 1.0,
+                 radius: float | None = None) -> np.ndarray:
+    """:func:`geometry_cost` at every view of a pan x tilt grid, ``(len(tilts),
+    len(pans))``: where on the sphere a view's geometry hides the target's position. The
+    oracle's totals are the same at every view, so they are computed once."""
+    r = scene.camera_region.radius[0] if radius is None else radius
+    targets = np.asarray(targets, float).reshape(-1, 3)
+    out = np.empty((len(tilts), len(pans)))
+    with ReachEnv(Viewpoint(0.0, 45.0, r), scene) as env:
+        oracle = np.array([_total(env, t, t) for t in targets])
+        for j, tilt in enumerate(tilts):
+            for i, pan in enumerate(pans):
+                guesses = pixel_guesses(targets, Viewpoint(pan, tilt, r), scene, pixel)
+                limited = [_total(env, t, g) for t, g in zip(targets, guesses, strict=True)]
+                out[j, i] = float(np.mean(oracle - limited))
+    return out
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """``python -m vpopt.scene.perception SCENE``: where the geometry hides the target's
+    position (the pixel-limited oracle's loss over the camera region, reward units)."""
+    import argparse
+
+    from vpopt.scene.files import load_scene
+    from vpopt.scene.task import episode_targets
+    from vpopt.scene.visibility import region_grid
+
+    parser = argparse.ArgumentParser(description=main.__doc__)
+    parser.add_argument("scene", help="a scene file with target regions, or a shipped name")
+    parser.add_argument("--pan-step", type=float, default=10.0)
+    parser.add_argument("--tilt-step", type=float, default=5.0)
+    parser.add_argument("--above", type=float, default=0.5,
+                        help="list the views that lose more than this (reward units)")
+    args = parser.parse_args(argv)
+    scene = load_scene(args.scene)
+    if not scene.has_regions:
+        raise SystemExit(f"{args.scene}: no target regions; a named target's position is "
+                         "fixed, so the geometry hides nothing but occlusion (vpopt.scene."
+                         "visibility)")
+    pans, tilts = region_grid(scene, args.pan_step, args.tilt_step)
+    cost = geometry_map(scene, pans, tilts, episode_targets(scene, 0).evaluation)
+    print(f"{args.scene}: the pixel-limited oracle's loss, {len(pans)} x {len(tilts)} views; "
+          f"max {cost.max():.2f} at pan {pans[int(cost.argmax() % len(pans))]:g}, tilt "
+          f"{tilts[int(cost.argmax() // len(pans))]:g}; views losing > {args.above:g}:")
+    for j, tilt in enumerate(tilts):
+        hit = [f"{pans[i]:g} ({cost[j, i]:.1f})" for i in range(len(pans))
+               if cost[j, i] > args.above]
+        if hit:
+            print(f"  tilt {tilt:g}: pan " + ", ".join(hit))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
