@@ -47,20 +47,21 @@ from vpopt.experiment.runner import cpu_model
 from vpopt.objective.base import RunSpec
 from vpopt.objective.fidelity import rung
 from vpopt.objective.pipeline import WORLD_MODEL
-from vpopt.scene.files import load_scene
+from vpopt.scene.files import load_scene, load_truth
 from vpopt.scene.perception import geometry_cost
 from vpopt.scene.task import episode_targets
-from vpopt.scene.viewpoint import Viewpoint
+from vpopt.scene.viewpoint import DEFAULT_RADIUS, Viewpoint
 from vpopt.scene.visibility import Occlusion
 from vpopt.stats.power import min_detectable_difference
 
 ROOT = Path(__file__).resolve().parents[1]
 OUT = Path(__file__).resolve().parent / "validity-results"
 FIDELITY = Path(__file__).resolve().parent / "fidelity-results"
-#: each truth's (bad view, good view), as its scene file writes them
-SUITE = {"perception-depth": (Viewpoint(0, 15), Viewpoint(90, 15)),
-         "perception-height": (Viewpoint(90, 85), Viewpoint(90, 10)),
-         "perception-grazing": (Viewpoint(0, 5), Viewpoint(0, 60))}
+#: the perception truths; each one's (worse view, better view) is its scene file's
+#: ``[known_truth]`` (``vpopt.scene.files.load_truth``), the statement written before its runs
+SUITE = {name: load_truth(name).views(DEFAULT_RADIUS)
+         for name in ("perception-depth", "perception-height", "perception-grazing")}
+#: issue 23's truth (scenes/occluded-wall.toml's comment): the core against the paper's a
 OCCLUSION = ("hidden", Viewpoint(270, 15), "a", Viewpoint(0, 30))
 
 

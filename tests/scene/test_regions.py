@@ -172,8 +172,41 @@ def test_a_region_no_view_sees_is_warned_of_by_name():
 
 
 def test_the_shipped_perception_scenes_load_and_keep_their_written_truth():
+    from vpopt.scene.files import load_truth, scene_path
+
     for name in ("perception-depth", "perception-height", "perception-grazing"):
-        scene = load_scene(name)
+        scene, truth = load_scene(name), load_truth(name)
         assert scene.has_regions and scene.heldout_targets == 16
-        text = (load_scene.__globals__["scene_path"](name)).read_text()
-        assert "THE TRUTH, written before any run" in text and "ordering:" in text
+        assert truth.written == "2026-12-25" and truth.effect > 0.5
+        text = scene_path(name).read_text()
+        assert "THE TRUTH, written before any run" in text
+        # the truth is not part of the run key
+        without = text.split("[known_truth]")[0] + "[robot]" + text.split("[robot]", 1)[1]
+        path = scene_path(name).parent / f".{name}-no-truth.toml"
+        try:
+            path.write_text(without)
+            assert load_scene(path, validate=False).to_dict() == scene.to_dict()
+            assert load_truth(path) is None
+        finally:
+            path.unlink()
+    assert load_truth("paper") is None
+
+
+@pytest.mark.parametrize("table, message", [
+    ({"cue": "smell"}, "known_truth: missing better"),
+    ({"cue": "smell", "better": [0, 30], "worse": [90, 30], "effect": 1.0,
+      "written": "2026-12-25"}, "cue must be one of depth"),
+    ({"cue": "depth", "better": [0, 95], "worse": [90, 30], "effect": 1.0,
+      "written": "2026-12-25"}, "phi"),
+    ({"cue": "depth", "better": [0, 30], "worse": [0, 30], "effect": 1.0,
+      "written": "2026-12-25"}, "the same view"),
+    ({"cue": "depth", "better": [0, 30], "worse": [90, 30], "effect": 0,
+      "written": "2026-12-25"}, "effect must be a number > 0"),
+    ({"cue": "depth", "better": [0, 30], "worse": [90, 30], "effect": 1.0,
+      "written": "yesterday"}, "written must be a date"),
+    ({"cue": "depth", "better": [0, 30], "worse": [90, 30], "effect": 1.0,
+      "written": "2026-12-25", "seeds": 3}, "known_truth.seeds: unknown field"),
+])
+def test_a_bad_known_truth_table_is_refused_naming_the_field(table, message):
+    with pytest.raises(ValueError, match=message):
+        scene_from_dict({"known_truth": table})

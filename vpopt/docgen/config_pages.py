@@ -143,6 +143,10 @@ def scene_file_page() -> str:
                              f"{cls.__name__}'s fields: document the difference")
         parts += [f"## `[[{name}]]`\n", f"{first_paragraph(cls)} One table per entry.\n",
                   table(field_rows(cls))]
+    from vpopt.scene.truth import WrittenTruth
+
+    parts += ["## `[known_truth]`\n", f"{first_paragraph(WrittenTruth)} Optional; not part "
+              "of the run key (`vpopt.scene.truth`).\n", table(field_rows(WrittenTruth))]
     return "\n".join(parts)
 
 
@@ -151,9 +155,11 @@ def undocumented() -> list[str]:
     from vpopt.experiment import grid_config
     from vpopt.scene.parts import CameraRegion, Obstacle, Target
     from vpopt.scene.regions import TargetRegion
+    from vpopt.scene.truth import WrittenTruth
     from vpopt.study import config as study_config
 
-    classes = {Budget, SceneConfig, CameraRegion, Obstacle, Target, TargetRegion}
+    classes = {Budget, SceneConfig, CameraRegion, Obstacle, Target, TargetRegion,
+               WrittenTruth}
     for top in (study_config.StudyConfig, grid_config.GridConfig):
         classes.add(top)
         classes.update(sections_of(top).values())

@@ -27,6 +27,7 @@ from vpopt.config import read_toml
 from vpopt.scene.config import ROBOTS, SITES, SceneConfig
 from vpopt.scene.parts import CameraRegion, Obstacle, Target
 from vpopt.scene.regions import TargetRegion
+from vpopt.scene.truth import WrittenTruth
 
 #: The shipped scenes, ``scenes/<name>.toml`` at the top of a source checkout.
 SCENES_DIR = Path(__file__).resolve().parents[2] / "scenes"
@@ -184,7 +185,9 @@ def scene_from_dict(data: dict[str, Any], folder: Path = Path(".")) -> SceneConf
     """The ``SceneConfig`` of a parsed scene file (``folder``: where relative paths start).
 
     ``ValueError`` messages name the field; :func:`load_scene` prefixes the file."""
-    _table("", data, [*TOP_LEVEL, *SECTIONS, *LISTS])
+    _table("", data, [*TOP_LEVEL, *SECTIONS, *LISTS, "known_truth"])
+    if "known_truth" in data:  # checked here, kept apart from the scene (vpopt.scene.truth)
+        WrittenTruth.from_table(data["known_truth"])
     fields, loader = _sections(data)
     for key, expected in TOP_LEVEL.items():
         if key in data:
@@ -218,6 +221,18 @@ def _part(key: str, part: type, i: int, table: Any) -> Any:
         raise ValueError(f"{key}[{i}]: missing {', '.join(missing)}") from None
     except ValueError as exc:
         raise ValueError(f"{key}[{i}]: {exc}") from None
+
+
+def load_truth(name_or_path: str | os.PathLike) -> WrittenTruth | None:
+    """A scene file's ``[known_truth]`` (``vpopt.scene.truth``), or ``None`` without one."""
+    path = scene_path(name_or_path)
+    _, data = read_toml(path, "scene")
+    if "known_truth" not in data:
+        return None
+    try:
+        return WrittenTruth.from_table(data["known_truth"])
+    except ValueError as exc:
+        raise ValueError(f"{path}: {exc}") from None
 
 
 def load_scene(name_or_path: str | os.PathLike, validate: bool = True) -> SceneConfig:
