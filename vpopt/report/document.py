@@ -108,14 +108,21 @@ def _recommendation(rec: dict[str, Any]) -> str:
 
 def _known_truth(data: ReportData) -> list[Section]:
     """Where the scene's obstacles hide targets, against the worse-region map (a study on
-    such a scene only: :mod:`vpopt.report.known_truth`)."""
+    such a scene only: :mod:`vpopt.report.known_truth`); a grid on a scene that writes
+    its truth (``[known_truth]``): that truth against the runs
+    (:mod:`vpopt.report.written_truth`)."""
+    from vpopt.report import written_truth
     from vpopt.report.known_truth import report_truth, truth_text
 
+    check = written_truth.check_truth(data)
+    written = [] if check is None else [Section(
+        "Known truth: the scene's written ordering",
+        [("p", text) for text in written_truth.truth_text(check)])]
     truth = report_truth(data)
     if truth is None:
-        return []
-    return [Section("Known truth: the hidden region",
-                    [("p", text) for text in truth_text(truth)])]
+        return written
+    return written + [Section("Known truth: the hidden region",
+                              [("p", text) for text in truth_text(truth)])]
 
 
 #: what the plane plot and the views add for a scene whose obstacles hide a target
