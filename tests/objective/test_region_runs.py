@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import shutil
+
 import numpy as np
 import pytest
 
@@ -81,13 +83,15 @@ def test_pixels_show_where_the_target_is_from_a_view_across_it_not_along_it():
 
 
 def test_the_record_rule_keeps_the_first_vae_and_records_its_miss(tmp_path, region_scene):
-    budget = get_budget("smoke", probe_min_accuracy=1.0, vae_attempts=3, vae_miss_rule="record")
-    wm = pipeline.world_model(Viewpoint(0, 30), 0, budget, region_scene, tmp_path,
+    budget = get_budget("smoke", probe_min_accuracy=1.0, vae_attempts=2, vae_miss_rule="record")
+    wm = pipeline.world_model(Viewpoint(0, 30), 0, budget, region_scene, tmp_path / "k",
                               Bars(enabled=False), with_mdrnn=False)
     assert [m["attempt"] for m in wm.misses] == [0] and wm.collapses == []
     assert "target_r2" in wm.misses[0] and "corner_accuracy" not in wm.misses[0]
     assert wm.probe["target_r2"] == wm.misses[0]["target_r2"]
     retry = get_budget("smoke", probe_min_accuracy=1.0, vae_attempts=2)
+    (tmp_path / "r").mkdir()
+    shutil.copy(tmp_path / "k" / "data.npz", tmp_path / "r")  # the same rollouts, not redone
     again = pipeline.world_model(Viewpoint(0, 30), 0, retry, region_scene, tmp_path / "r",
                                  Bars(enabled=False), with_mdrnn=False)
     assert [m["attempt"] for m in again.misses] == [0, 1]
