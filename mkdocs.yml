@@ -74,4 +74,5 @@ nav:
       - Table III: results/table3.md
       - The whole sphere: results/sphere.md
       - The known truth: results/known-truth.md
+      - "Perception: what a ray cast cannot see": results/perception.md
   - Changelog: changelog.md

@@ -137,9 +137,10 @@ def _runs(grid, view: Viewpoint) -> list:
 def _pixel(grid, view: Viewpoint) -> tuple[list[float], float]:
     spec = RunSpec(objective="vpopt.objective.fidelity:pixel_probe", budget=grid.budget,
                    scene=grid.scene, runs_dir=str(ROOT / grid.runs_dir))
-    start = time.perf_counter()
-    scores = [rung("pixel_probe").evaluate(spec, view, s).score for s in grid.seed_list()]
-    return scores, (time.perf_counter() - start) / len(scores)
+    results = [rung("pixel_probe").evaluate(spec, view, s) for s in grid.seed_list()]
+    # each result's own recorded seconds (simulation, rendering, fit), cached or not
+    seconds = [sum(r.timings.values()) for r in results]
+    return [r.score for r in results], float(np.mean(seconds))
 
 
 def region_rows(name: str) -> list[Row]:

@@ -108,21 +108,25 @@ def _recommendation(rec: dict[str, Any]) -> str:
 
 def _known_truth(data: ReportData) -> list[Section]:
     """Where the scene's obstacles hide targets, against the worse-region map (a study on
-    such a scene only: :mod:`vpopt.report.known_truth`); a grid on a scene that writes
-    its truth (``[known_truth]``): that truth against the runs
-    (:mod:`vpopt.report.written_truth`)."""
-    from vpopt.report import written_truth
+    such a scene only: :mod:`vpopt.report.known_truth`)."""
     from vpopt.report.known_truth import report_truth, truth_text
 
-    check = written_truth.check_truth(data)
-    written = [] if check is None else [Section(
-        "Known truth: the scene's written ordering",
-        [("p", text) for text in written_truth.truth_text(check)])]
     truth = report_truth(data)
     if truth is None:
-        return written
-    return written + [Section("Known truth: the hidden region",
-                              [("p", text) for text in truth_text(truth)])]
+        return []
+    return [Section("Known truth: the hidden region",
+                    [("p", text) for text in truth_text(truth)])]
+
+
+def _written_truth(data: ReportData) -> list[Section]:
+    """A grid on a scene that writes its truth (``[known_truth]``): that truth against
+    the runs (:mod:`vpopt.report.written_truth`)."""
+    from vpopt.report import written_truth
+
+    check = written_truth.check_truth(data)
+    return [] if check is None else [Section(
+        "Known truth: the scene's written ordering",
+        [("p", text) for text in written_truth.truth_text(check)])]
 
 
 #: what the plane plot and the views add for a scene whose obstacles hide a target
@@ -193,7 +197,7 @@ def document(data: ReportData, a: Analysis, plots: dict[str, Any]) -> list[Secti
     """The report's sections; ``plots`` maps plot names to their saved files."""
     sections = [_provenance(data), _headline(data, a)]
     truth = _known_truth(data)
-    sections += truth + _table3(a)
+    sections += _written_truth(data) + truth + _table3(a)
     sections += _comparisons(a)
     if a.variance:
         sections.append(Section("Variance explained by the viewpoint",

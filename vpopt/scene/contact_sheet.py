@@ -16,8 +16,9 @@ from vpopt.scene.viewpoint import Viewpoint
 def render_views(viewpoints: Sequence[Viewpoint], config: SceneConfig, size: int,
                  target: int | str | None = None) -> list[np.ndarray]:
     """One ``(size, size, 3)`` uint8 image per viewpoint, all of the same scene state: the
-    arm at home and the target at ``target`` (an index or a name; default the first)."""
-    with ReachEnv(viewpoints[0], config) as env:
+    arm at home and the target at ``target`` (an index or a name; default the first). A
+    region's point is drawn from seed 0: the same picture every time."""
+    with ReachEnv(viewpoints[0], config, seed=0) as env:
         env.reset(0 if target is None else target)
         out = []
         for vp in viewpoints:
