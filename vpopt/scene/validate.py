@@ -147,7 +147,7 @@ def check_regions(scene: SceneConfig) -> None:
 
 
 def _warn_unseen(scene: SceneConfig) -> None:
-    from vpopt.scene.visibility import Occlusion
+    from vpopt.scene.occlusion import Occlusion
 
     region = scene.camera_region
     pans, tilts = region.grid(*VIEW_GRID)
