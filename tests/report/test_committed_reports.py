@@ -11,6 +11,7 @@ line is the one difference allowed.
 
 from __future__ import annotations
 
+import re
 import shutil
 from pathlib import Path
 
@@ -36,4 +37,13 @@ def test_committed_report_rebuilds_byte_for_byte(folder, tmp_path):
         new = p.read_bytes()
         if p.suffix in TEXT:
             new = new.replace(str(d).encode(), f"reports/{folder.name}".encode())
+        if p.suffix == ".html":  # the views embedded in the page: pixels, as plots/views.*
+            old, new = _without_views(old), _without_views(new)
         assert new == old, f"{folder.name}/{rel} differs from the committed file: rebuild it"
+
+
+def _without_views(page: bytes) -> bytes:
+    """The page with the rendered views' embedded image left out (the software renderer's
+    pixels differ between CPUs: AVX2-only and AVX-512 EPYCs draw them apart)."""
+    return re.sub(rb'(<img alt="Rendered camera views[^"]*" src=")data:image/png;base64,[^"]*"',
+                  rb'\1"', page)
