@@ -22,7 +22,8 @@ baseline the benchmark compares against.
 from __future__ import annotations
 
 import time
-from collections.abc import Sequence
+from collections.abc import Iterator, Sequence
+from contextlib import contextmanager
 
 import numpy as np
 import torch
@@ -31,6 +32,7 @@ from vpopt.scene.config import SceneConfig
 from vpopt.scene.env import ReachEnv
 from vpopt.scene.interfaces import Camera
 from vpopt.scene.render import make_renderer
+from vpopt.scene.task import EpisodeTargets
 from vpopt.scene.viewpoint import Viewpoint
 from vpopt.worldmodel.compute import FrameEncoder
 from vpopt.worldmodel.controller import population_actions
@@ -135,3 +137,24 @@ class PopulationEvaluator:
         self.frames_run += n * self.scene.episode_frames
         self.seconds += time.perf_counter() - start
         return totals
+
+
+@contextmanager
+def evaluator_pair(viewpoint: Viewpoint, scene: SceneConfig, vae: VAE | None,
+                   cell: MDRNNCell | None, episodes: EpisodeTargets, popsize: int,
+                   blind: bool = False, device: str = "cpu", precision: str = "fp32"
+                   ) -> Iterator[tuple[PopulationEvaluator, PopulationEvaluator]]:
+    """``(fitness, evaluation)`` evaluators of one seed's episodes
+    (``vpopt.scene.task.episode_targets``): the same object where the episodes are
+    shared (a scene with no region), else a one-candidate evaluator of the held-out
+    targets beside the ``popsize`` one."""
+    def make(targets: tuple, candidates: int) -> PopulationEvaluator:
+        return PopulationEvaluator(viewpoint, scene, vae, cell, list(targets), candidates,
+                                   blind=blind, device=device, precision=precision)
+
+    with make(episodes.fitness, popsize) as ev:
+        if episodes.shared:
+            yield ev, ev
+            return
+        with make(episodes.evaluation, 1) as held:
+            yield ev, held

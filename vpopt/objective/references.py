@@ -28,7 +28,7 @@ import numpy as np
 from vpopt.objective import cmaes
 from vpopt.objective.budget import Budget
 from vpopt.objective.cache import load_json, run_key, save_json
-from vpopt.objective.lockstep import PopulationEvaluator
+from vpopt.objective.lockstep import evaluator_pair
 from vpopt.objective.result import top_quartile_mean
 from vpopt.scene.config import SceneConfig
 from vpopt.scene.env import ReachEnv
@@ -58,16 +58,9 @@ def scripted_total(scene: SceneConfig, oracle: bool) -> float:
 def blind_total(scene: SceneConfig, budget: Budget, state_path: Path | None = None) -> float:
     """The image-blind controller's score; its CMA-ES state is checkpointed at
     ``state_path`` (if given), so a killed computation resumes."""
-    episodes = episode_targets(scene, 0)
-
-    def evaluator(targets: tuple, candidates: int) -> PopulationEvaluator:
-        return PopulationEvaluator(Viewpoint(0.0, 45.0), scene, None, None, list(targets),
-                                   candidates, blind=True)
-
-    with evaluator(episodes.fitness, budget.popsize) as ev, \
-            evaluator(episodes.evaluation, 1) as held:
-        evaluation = ev.evaluate if episodes.shared else held.evaluate
-        state = cmaes.train(cmaes.real_fitness(ev.evaluate), evaluation, N_PARAMS, budget,
+    with evaluator_pair(Viewpoint(0.0, 45.0), scene, None, None, episode_targets(scene, 0),
+                        budget.popsize, blind=True) as (ev, held):
+        state = cmaes.train(cmaes.real_fitness(ev.evaluate), held.evaluate, N_PARAMS, budget,
                             np.random.SeedSequence(0), state_path)
     return top_quartile_mean([r for _, r in state.curve])
 

@@ -8,8 +8,7 @@ fresh upstream result.
 from __future__ import annotations
 
 import time
-from collections.abc import Callable, Iterator
-from contextlib import contextmanager
+from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
@@ -19,7 +18,7 @@ from vpopt.objective.budget import Budget
 from vpopt.objective.cache import load_npz, remove, save_npz
 from vpopt.objective.data import collect
 from vpopt.objective.dream import DreamEvaluator, DreamFitness
-from vpopt.objective.lockstep import PopulationEvaluator
+from vpopt.objective.lockstep import evaluator_pair
 from vpopt.objective.progress import Bars
 from vpopt.objective.references import N_PARAMS
 from vpopt.objective.warmstart import choose_start, fit_reward_gradient, lstm_states
@@ -195,7 +194,8 @@ def controller_stage(run_dir: Path, viewpoint: Viewpoint, scene: SceneConfig, va
     start = time.perf_counter()
     episodes = episodes or episode_targets(scene, 0)
     cma_ss, dream_ss = ss.spawn(2) if budget.controller_training == "dream" else (ss, None)
-    with _evaluators(viewpoint, scene, vae, mdrnn, budget, episodes) as (ev, held):
+    with evaluator_pair(viewpoint, scene, vae, mdrnn.cell(), episodes, budget.popsize,
+                        device=budget.device, precision=budget.precision) as (ev, held):
         fitness, dream = cmaes.real_fitness(ev.evaluate), None
         if dream_ss is not None:
             dream = DreamEvaluator(mdrnn, ev.first_latents(), scene.max_step,
@@ -228,21 +228,3 @@ def controller_stage(run_dir: Path, viewpoint: Viewpoint, scene: SceneConfig, va
                 "generations_run": state.generation - done}
     return state, work
 
-
-@contextmanager
-def _evaluators(viewpoint: Viewpoint, scene: SceneConfig, vae: VAE, mdrnn: MDRNN,
-                budget: Budget, episodes: EpisodeTargets
-                ) -> Iterator[tuple[PopulationEvaluator, PopulationEvaluator]]:
-    """The fitness evaluator and the evaluation one: the same object where the episodes
-    are shared, else a one-candidate evaluator of the held-out targets beside it."""
-    def make(targets: tuple, candidates: int) -> PopulationEvaluator:
-        return PopulationEvaluator(viewpoint, scene, vae, mdrnn.cell(), list(targets),
-                                   candidates, device=budget.device,
-                                   precision=budget.precision)
-
-    with make(episodes.fitness, budget.popsize) as ev:
-        if episodes.shared:
-            yield ev, ev
-            return
-        with make(episodes.evaluation, 1) as held:
-            yield ev, held

@@ -161,7 +161,7 @@ def latent_probe_result(wm: pipeline.WorldModel, common: dict, budget: Budget) -
 def reward_model_result(wm: pipeline.WorldModel, common: dict, viewpoint: Viewpoint, budget: Budget,
                         scene: SceneConfig, runs_dir: Path) -> RunResult:
     """The reward-model controller's ``RunResult`` (see the module doc)."""
-    from vpopt.objective.lockstep import PopulationEvaluator
+    from vpopt.objective.lockstep import evaluator_pair
 
     refs = references(scene, budget, runs_dir, pipeline.VERSION)
     record: dict = {"kind": "reward_model", **wm.retries(budget)}
@@ -170,22 +170,15 @@ def reward_model_result(wm: pipeline.WorldModel, common: dict, viewpoint: Viewpo
                          status="collapsed", controller=record, timings=stage_seconds(wm),
                          **common)
     start = time.perf_counter()
-    episodes = episode_targets(scene, common["seed"])
-
-    def evaluator(targets: tuple, candidates: int) -> PopulationEvaluator:
-        return PopulationEvaluator(viewpoint, scene, wm.vae, wm.mdrnn.cell(), list(targets),
-                                   candidates, device=budget.device,
-                                   precision=budget.precision)
-
-    with evaluator(episodes.fitness, budget.popsize) as ev:
+    with evaluator_pair(viewpoint, scene, wm.vae, wm.mdrnn.cell(),
+                        episode_targets(scene, common["seed"]), budget.popsize,
+                        device=budget.device, precision=budget.precision) as (ev, held):
         x0, init = stages.reward_model_start(wm.mdrnn, wm.latents, wm.data, scene,
                                              budget, ev.evaluate)
-        frames = ev.frames_run
-    score = float(max(init["totals"]))
-    if not episodes.shared:  # a region scene: the chosen start on the held-out targets
-        with evaluator(episodes.evaluation, 1) as held:
+        score = float(max(init["totals"]))
+        if held is not ev:  # a region scene: the chosen start on the held-out targets
             score = float(held.evaluate(np.asarray(x0)[None]).mean())
-            frames += held.frames_run
+        frames = ev.frames_run + (held.frames_run if held is not ev else 0)
     record.update(init=init, frames=int(frames))
     return RunResult(score=score, curve=[(0, score)], references=refs,
                      normalised_score=normalise(score, refs), controller=record,

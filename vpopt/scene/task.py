@@ -134,11 +134,8 @@ class EpisodeTargets:
 
     fitness: tuple[EpisodeTarget, ...]
     evaluation: tuple[EpisodeTarget, ...]
-
-    @property
-    def shared(self) -> bool:
-        """Whether fitness and evaluation are the same episodes (a scene with no region)."""
-        return self.fitness is self.evaluation
+    #: whether fitness and evaluation are the same episodes (a scene with no region)
+    shared: bool = False
 
 
 def episode_targets(config: SceneConfig, seed: int) -> EpisodeTargets:
@@ -148,7 +145,7 @@ def episode_targets(config: SceneConfig, seed: int) -> EpisodeTargets:
     (``vpopt.scene.regions``); ``ValueError`` if the two overlap."""
     if not config.has_regions:
         every = tuple(range(config.n_targets))
-        return EpisodeTargets(every, every)
+        return EpisodeTargets(every, every, shared=True)
     named = np.array([t.position for t in named_targets(config)], float).reshape(-1, 3)
     fit = fitness_set(named, config.target_regions, config.fitness_targets, seed)
     held = heldout_set(config.target_regions, config.heldout_targets)
